@@ -1,0 +1,1 @@
+# Benchmarks: one program per concept, added by the modules.

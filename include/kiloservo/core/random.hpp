@@ -1,0 +1,72 @@
+// SPDX-License-Identifier: MIT
+// Seeded, fast, reproducible random numbers for the simulators and the property tests.
+//
+// Xoshiro256pp is xoshiro256++ (Blackman & Vigna), seeded through SplitMix64 so that any 64-bit
+// seed, and any pair (seed, stream) such as (scene seed, frame index), gives an independent
+// stream. NormalSampler draws standard normal deviates with the ziggurat method (Marsaglia &
+// Tsang, 128 layers; layer index and mantissa taken from disjoint bits). Both allocate nothing,
+// and the same seed gives the same numbers on every platform (no std:: distributions, whose
+// output is implementation-defined).
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+namespace kiloservo {
+
+// SplitMix64 finaliser: a bijective mix of 64 bits.
+constexpr std::uint64_t mix64(std::uint64_t z) noexcept {
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+class Xoshiro256pp {
+ public:
+  explicit Xoshiro256pp(std::uint64_t seed, std::uint64_t stream = 0) noexcept { reseed(seed, stream); }
+
+  void reseed(std::uint64_t seed, std::uint64_t stream = 0) noexcept {
+    std::uint64_t z = seed ^ mix64(stream ^ 0x6a09e667f3bcc909ULL);
+    for (auto& word : s_) {
+      z += 0x9e3779b97f4a7c15ULL;
+      word = mix64(z);
+    }
+  }
+
+  std::uint64_t operator()() noexcept {
+    const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
+    const std::uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = rotl(s_[3], 45);
+    return result;
+  }
+
+  // Uniform in [0, 1) with 53 random bits.
+  double uniform() noexcept { return static_cast<double>((*this)() >> 11) * 0x1.0p-53; }
+  // Uniform in [lo, hi).
+  double uniform(double lo, double hi) noexcept { return lo + (hi - lo) * uniform(); }
+
+ private:
+  static constexpr std::uint64_t rotl(std::uint64_t x, int k) noexcept {
+    return (x << k) | (x >> (64 - k));
+  }
+  std::array<std::uint64_t, 4> s_{};
+};
+
+// Standard normal deviates by the ziggurat method; the tables are built once, at first use.
+class NormalSampler {
+ public:
+  double operator()(Xoshiro256pp& rng) const noexcept;
+
+  struct Tables;
+
+ private:
+  static const Tables& tables() noexcept;
+};
+
+}  // namespace kiloservo

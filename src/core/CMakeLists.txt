@@ -1,0 +1,1 @@
+kiloservo_add_module(core SOURCES random.cpp)

@@ -1,0 +1,70 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/core/random.hpp"
+
+#include <cmath>
+#include <cstdlib>
+
+namespace kiloservo {
+
+struct NormalSampler::Tables {
+  std::array<double, 128> k{};  // acceptance bound of each layer, scaled by 2^31
+  std::array<double, 128> w{};  // layer width, scaled by 2^-31
+  std::array<double, 128> f{};  // density at the layer's edge
+};
+
+namespace {
+constexpr double kTailStart = 3.442619855899;     // r: where the base layer's tail begins
+constexpr double kLayerArea = 9.91256303526217e-3;  // v: area of each layer
+constexpr double kScale = 2147483648.0;            // 2^31
+
+NormalSampler::Tables build_tables() {
+  NormalSampler::Tables t;
+  double dn = kTailStart;
+  double tn = dn;
+  const double q = kLayerArea / std::exp(-0.5 * dn * dn);
+  t.k[0] = (dn / q) * kScale;
+  t.k[1] = 0.0;
+  t.w[0] = q / kScale;
+  t.w[127] = dn / kScale;
+  t.f[0] = 1.0;
+  t.f[127] = std::exp(-0.5 * dn * dn);
+  for (int i = 126; i >= 1; --i) {
+    dn = std::sqrt(-2.0 * std::log(kLayerArea / dn + std::exp(-0.5 * dn * dn)));
+    t.k[static_cast<std::size_t>(i) + 1] = (dn / tn) * kScale;
+    tn = dn;
+    t.f[static_cast<std::size_t>(i)] = std::exp(-0.5 * dn * dn);
+    t.w[static_cast<std::size_t>(i)] = dn / kScale;
+  }
+  return t;
+}
+}  // namespace
+
+const NormalSampler::Tables& NormalSampler::tables() noexcept {
+  static const Tables t = build_tables();
+  return t;
+}
+
+double NormalSampler::operator()(Xoshiro256pp& rng) const noexcept {
+  const Tables& t = tables();
+  for (;;) {
+    const std::uint64_t bits = rng();
+    const std::size_t layer = bits & 127U;
+    const auto hz = static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32));
+    const double x = static_cast<double>(hz) * t.w[layer];
+    if (std::abs(static_cast<double>(hz)) < t.k[layer]) return x;  // inside the layer: accept
+    if (layer == 0) {  // the tail beyond r, by Marsaglia's exponential method
+      double xt = 0.0;
+      double yt = 0.0;
+      do {
+        xt = -std::log1p(-rng.uniform()) / kTailStart;
+        yt = -std::log1p(-rng.uniform());
+      } while (yt + yt < xt * xt);
+      return hz > 0 ? kTailStart + xt : -kTailStart - xt;
+    }
+    if (t.f[layer] + rng.uniform() * (t.f[layer - 1] - t.f[layer]) < std::exp(-0.5 * x * x)) {
+      return x;  // in the wedge, under the density
+    }
+  }
+}
+
+}  // namespace kiloservo
