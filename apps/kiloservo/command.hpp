@@ -24,5 +24,6 @@ struct Command {
 };
 
 Command add_config_command(CLI::App& parent);
+Command add_render_command(CLI::App& parent);
 
 }  // namespace kiloservo::apps

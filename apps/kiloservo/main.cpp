@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "kiloservo 0.1.0");
   const std::vector<Command> commands = {
       add_config_command(app),
+      add_render_command(app),
   };
   try {
     app.parse(argc, argv);
@@ -45,7 +46,8 @@ int main(int argc, char** argv) {
       try {
         return command.run();
       } catch (const std::exception& e) {  // a bug, not bad input: say so plainly
-        std::cerr << "kiloservo " << command.app->get_name() << ": internal error: " << e.what() << '\n';
+        std::cerr << "kiloservo " << command.app->get_name() << ": internal error: " << e.what()
+                  << '\n';
         return 1;
       }
     }

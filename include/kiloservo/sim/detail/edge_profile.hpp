@@ -1,0 +1,58 @@
+// SPDX-License-Identifier: MIT
+// The exact 1-D profile of a blurred, pixel-integrated, motion-averaged step edge.
+//
+// An edge at position a (the indicator of x > a), blurred by a Gaussian of σ px, integrated over
+// the pixel [u - ½, u + ½] and averaged while the edge moves uniformly from a + s0 to a + s1:
+//   P(u) = 1/(s1 - s0) ∫ [G1(u + ½ - a - s) - G1(u - ½ - a - s)] ds
+// with G1(x) = σ·F1(x/σ), F1 = ∫Φ = tΦ(t) + φ(t), and G2(x) = σ²·F2(x/σ), F2 = ∫F1 =
+// ((t² + 1)Φ(t) + tφ(t))/2, so the integral is closed form. σ = 0 is the sharp limit
+// (G1 = max(x, 0), G2 = max(x, 0)²/2). All functions are noexcept and allocate nothing.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace kiloservo::sim::detail {
+
+inline double normal_cdf(double t) noexcept {
+  return 0.5 * std::erfc(-t * std::numbers::sqrt2 * 0.5);
+}
+inline double normal_pdf(double t) noexcept {
+  return std::exp(-0.5 * t * t) * (0.5 * std::numbers::sqrt2 * std::numbers::inv_sqrtpi);
+}
+
+// Beyond this many σ the Gaussian's tail is below double precision: Φ is 0 or 1 exactly.
+inline constexpr double kTailSigmas = 8.5;
+
+inline double g1(double x, double sigma) noexcept {
+  if (sigma <= 0.0 || x >= kTailSigmas * sigma) return std::max(x, 0.0);
+  if (x <= -kTailSigmas * sigma) return 0.0;
+  const double t = x / sigma;
+  return sigma * (t * normal_cdf(t) + normal_pdf(t));
+}
+
+inline double g2(double x, double sigma) noexcept {
+  if (sigma <= 0.0) return x > 0.0 ? 0.5 * x * x : 0.0;
+  if (x >= kTailSigmas * sigma) return 0.5 * (x * x + sigma * sigma);
+  if (x <= -kTailSigmas * sigma) return 0.0;
+  const double t = x / sigma;
+  return 0.5 * sigma * sigma * ((t * t + 1.0) * normal_cdf(t) + t * normal_pdf(t));
+}
+
+// Pixel u's share of the step x > a (static edge).
+inline double step_pixel(double u, double a, double sigma) noexcept {
+  return g1(u + 0.5 - a, sigma) - g1(u - 0.5 - a, sigma);
+}
+
+// Pixel u's share of the step x > a + s, averaged over s uniform in [s0, s1].
+inline double moving_step_pixel(double u, double a, double s0, double s1, double sigma) noexcept {
+  const double d = s1 - s0;
+  // Below 1e-4 px of travel the closed form loses digits; the midpoint is exact to ~1e-10.
+  if (std::abs(d) < 1e-4) return step_pixel(u, a + 0.5 * (s0 + s1), sigma);
+  const double hi = u + 0.5 - a;
+  const double lo = u - 0.5 - a;
+  return (g2(hi - s0, sigma) - g2(hi - s1, sigma) - g2(lo - s0, sigma) + g2(lo - s1, sigma)) / d;
+}
+
+}  // namespace kiloservo::sim::detail

@@ -1,0 +1,311 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/sim/camera_simulator.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include "kiloservo/core/random.hpp"
+#include "kiloservo/sim/detail/edge_profile.hpp"
+
+namespace kiloservo::sim {
+namespace {
+
+using detail::kTailSigmas;
+
+// Motion below this (px over the exposure) is no motion.
+constexpr double kStillPx = 1e-9;
+
+// The 8 outline points of a feature (corners and edge midpoints), relative to its centre.
+std::array<Vec2, 8> outline(Vec2 half) {
+  return {Vec2{-half.x, -half.y}, Vec2{0, -half.y}, Vec2{half.x, -half.y}, Vec2{half.x, 0},
+          Vec2{half.x, half.y},   Vec2{0, half.y},  Vec2{-half.x, half.y}, Vec2{-half.x, 0}};
+}
+
+int floor_int(double v) { return static_cast<int>(std::floor(v)); }
+int ceil_int(double v) { return static_cast<int>(std::ceil(v)); }
+
+}  // namespace
+
+Expected<CameraSimulator> CameraSimulator::create(const SceneConfig& scene) {
+  Error errors = validate(scene);
+  if (!errors.empty()) return errors;
+  auto camera = calib::TelecentricCamera::create(camera_params(scene.camera));
+  if (!camera) return camera.error();
+  return CameraSimulator(scene, *camera);
+}
+
+CameraSimulator::CameraSimulator(const SceneConfig& scene, const calib::TelecentricCamera& camera)
+    : scene_(scene), camera_(camera), pattern_(scene.pattern) {
+  const int w = scene.camera.width_px;
+  const int h = scene.camera.height_px;
+  const auto pixels = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  const auto& cam = scene.camera;
+  separable_ = cam.rotation_deg == 0.0 && cam.skew_deg == 0.0 && cam.k1 == 0.0;
+  coverage_.assign(pixels, 0.0F);
+  profile_x_.assign(static_cast<std::size_t>(w), 0.0);
+  profile_y_.assign(static_cast<std::size_t>(h), 0.0);
+
+  // The product-space box (relative to the stage) that the image border encloses.
+  view_min_um_ = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
+  view_max_um_ = -view_min_um_;
+  constexpr int kBorderSamples = 64;
+  for (int k = 0; k <= kBorderSamples; ++k) {
+    const double f = static_cast<double>(k) / kBorderSamples;
+    const double x = -0.5 + f * w;
+    const double y = -0.5 + f * h;
+    for (Vec2 p : {Vec2{x, -0.5}, Vec2{x, h - 0.5}, Vec2{-0.5, y}, Vec2{w - 0.5, y}}) {
+      const Vec2 d = camera_.to_product(p);
+      view_min_um_ = {std::min(view_min_um_.x, d.x), std::min(view_min_um_.y, d.y)};
+      view_max_um_ = {std::max(view_max_um_.x, d.x), std::max(view_max_um_.y, d.y)};
+    }
+  }
+  // Complete features lie inside that box: that bounds how many there can be.
+  const auto& p = scene.pattern;
+  const double nx = std::floor((view_max_um_.x - view_min_um_.x) / p.pitch_x_um) + 2.0;
+  const double ny = std::floor((view_max_um_.y - view_min_um_.y) / p.pitch_y_um) + 2.0;
+  truth_.resize(static_cast<std::size_t>(nx * ny));
+
+  if (scene.optics.vignetting > 0.0) {
+    shading_.resize(pixels);
+    const Vec2 c = camera_.params().principal_point_px;
+    const double r2 = std::pow(calib::TelecentricCamera::diagonal_radius_px(w, h), 2);
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        const Vec2 d = Vec2{static_cast<double>(x), static_cast<double>(y)} - c;
+        shading_[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
+                 static_cast<std::size_t>(x)] =
+            static_cast<float>(1.0 - scene.optics.vignetting * dot(d, d) / r2);
+      }
+    }
+  }
+  const double sigma = scene.optics.blur_sigma_px;
+  pixel_rule_ = sigma >= 0.4 ? detail::gauss_legendre(std::clamp(ceil_int(5.0 / sigma), 6, 16))
+                             : detail::midpoint_rule(24);
+  time_rule_ = detail::gauss_legendre(24);
+}
+
+RenderStatus CameraSimulator::render(Vec2 stage_um, Vec2 velocity_um_s, std::uint64_t frame_index,
+                                     GrayView out) noexcept {
+  if (out.width() != width() || out.height() != height()) return RenderStatus::wrong_output_size;
+  render_optical(stage_um, velocity_um_s);
+  return digitise(frame_index, out);
+}
+
+void CameraSimulator::render_optical(Vec2 stage_um, Vec2 velocity_um_s) noexcept {
+  std::fill(coverage_.begin(), coverage_.end(), 0.0F);
+  truth_count_ = 0;
+  const auto& p = scene_.pattern;
+  const Vec2 motion_um = scene_.camera.exposure_s * velocity_um_s;
+  const Vec2 half = pattern_.half_size_um();
+  const double um_per_px = std::max(scene_.camera.um_per_px_x, scene_.camera.um_per_px_y) * 1.2;
+  const double margin_um = (kTailSigmas * scene_.optics.blur_sigma_px + 2.0) * um_per_px +
+                           0.5 * norm(motion_um) + 4.0 * p.placement_jitter_um;
+  // Lattice indices whose features can touch the image.
+  const Vec2 lo = stage_um + view_min_um_ - half - Vec2{margin_um, margin_um};
+  const Vec2 hi = stage_um + view_max_um_ + half + Vec2{margin_um, margin_um};
+  const auto i0 = static_cast<std::int64_t>(std::floor((lo.x - p.offset_x_um) / p.pitch_x_um));
+  const auto i1 = static_cast<std::int64_t>(std::ceil((hi.x - p.offset_x_um) / p.pitch_x_um));
+  const auto j0 = static_cast<std::int64_t>(std::floor((lo.y - p.offset_y_um) / p.pitch_y_um));
+  const auto j1 = static_cast<std::int64_t>(std::ceil((hi.y - p.offset_y_um) / p.pitch_y_um));
+  const calib::Mat2& a = camera_.product_to_image();
+  const Vec2 c = camera_.params().principal_point_px;
+  for (std::int64_t j = j0; j <= j1; ++j) {
+    for (std::int64_t i = i0; i <= i1; ++i) {
+      const LatticeIndex k{i, j};
+      if (!pattern_.present(k)) continue;
+      const Vec2 centre_um = pattern_.centre_um(k);
+      if (separable_) {
+        add_separable_feature(c + a * (centre_um - stage_um), -(a * motion_um));
+      } else {
+        add_general_feature(centre_um, stage_um, motion_um);
+      }
+      if (complete(centre_um, stage_um, motion_um) && truth_count_ < truth_.size()) {
+        truth_[truth_count_++] = {k, camera_.to_image(centre_um - stage_um)};
+      }
+    }
+  }
+}
+
+void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noexcept {
+  const int w = width();
+  const int h = height();
+  const double sigma = scene_.optics.blur_sigma_px;
+  const Vec2 half{pattern_.half_size_um().x / scene_.camera.um_per_px_x,
+                  pattern_.half_size_um().y / scene_.camera.um_per_px_y};
+  const double reach = kTailSigmas * sigma + 1.0;
+  const int x0 = std::max(0, floor_int(centre_px.x - half.x - reach - 0.5 * std::abs(motion_px.x)));
+  const int x1 =
+      std::min(w - 1, ceil_int(centre_px.x + half.x + reach + 0.5 * std::abs(motion_px.x)));
+  const int y0 = std::max(0, floor_int(centre_px.y - half.y - reach - 0.5 * std::abs(motion_px.y)));
+  const int y1 =
+      std::min(h - 1, ceil_int(centre_px.y + half.y + reach + 0.5 * std::abs(motion_px.y)));
+  if (x0 > x1 || y0 > y1) return;
+
+  // 1-D coverage of [centre - half, centre + half] along one axis, moving by `m` over the exposure.
+  auto profile = [sigma](std::vector<double>& out, int from, int to, double centre, double hw,
+                         double m) {
+    for (int u = from; u <= to; ++u) {
+      const double ud = static_cast<double>(u);
+      out[static_cast<std::size_t>(u)] =
+          detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
+          detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma);
+    }
+  };
+  auto accumulate = [&](double weight) {
+    for (int y = y0; y <= y1; ++y) {
+      const double wy = weight * profile_y_[static_cast<std::size_t>(y)];
+      float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+      for (int x = x0; x <= x1; ++x) {
+        row[x] += static_cast<float>(wy * profile_x_[static_cast<std::size_t>(x)]);
+      }
+    }
+  };
+  if (std::abs(motion_px.x) < kStillPx || std::abs(motion_px.y) < kStillPx) {
+    // Still, or moving along one axis: both profiles in closed form.
+    profile(profile_x_, x0, x1, centre_px.x, half.x, motion_px.x);
+    profile(profile_y_, y0, y1, centre_px.y, half.y, motion_px.y);
+    accumulate(1.0);
+    return;
+  }
+  // Diagonal motion: the exposure by Gauss–Legendre quadrature, each node in closed form.
+  for (std::size_t n = 0; n < time_rule_.nodes.size(); ++n) {
+    const Vec2 at = centre_px + time_rule_.nodes[n] * motion_px;
+    profile(profile_x_, x0, x1, at.x, half.x, 0.0);
+    profile(profile_y_, y0, y1, at.y, half.y, 0.0);
+    accumulate(time_rule_.weights[n]);
+  }
+}
+
+void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 motion_um) noexcept {
+  const int w = width();
+  const int h = height();
+  const double sigma = scene_.optics.blur_sigma_px;
+  const Vec2 half = pattern_.half_size_um();
+  const Vec2 rel_um = centre_um - stage_um;  // feature centre relative to the stage, mid-exposure
+  // The feature's image bounding box over the exposure.
+  double bx0 = std::numeric_limits<double>::max();
+  double by0 = bx0;
+  double bx1 = -bx0;
+  double by1 = -bx0;
+  for (double s : {-0.5, 0.5}) {
+    for (Vec2 o : outline(half)) {
+      const Vec2 u = camera_.to_image(rel_um - s * motion_um + o);
+      bx0 = std::min(bx0, u.x);
+      bx1 = std::max(bx1, u.x);
+      by0 = std::min(by0, u.y);
+      by1 = std::max(by1, u.y);
+    }
+  }
+  const double reach = kTailSigmas * sigma + 1.5;
+  const int x0 = std::max(0, floor_int(bx0 - reach));
+  const int x1 = std::min(w - 1, ceil_int(bx1 + reach));
+  const int y0 = std::max(0, floor_int(by0 - reach));
+  const int y1 = std::min(h - 1, ceil_int(by1 + reach));
+  if (x0 > x1 || y0 > y1) return;
+
+  const calib::Mat2& a_inv = camera_.image_to_product();
+  const Vec2 c = camera_.params().principal_point_px;
+  // µm of product coordinate per px of image distance normal to the x and y edges.
+  const double gx = std::hypot(a_inv.a, a_inv.b);
+  const double gy = std::hypot(a_inv.c, a_inv.d);
+  const Vec2 motion_px{norm(motion_um) / gx, norm(motion_um) / gy};
+  const bool moving = norm(motion_um) / std::max(gx, gy) >= kStillPx;
+  const double settle =
+      0.72 + kTailSigmas * sigma + 0.5 * std::max(motion_px.x, motion_px.y) + 0.05;
+  const double sx = gx * sigma;
+  const double sy = gy * sigma;
+  // Blurred indicator in feature-local product coordinates l (µm).
+  auto blurred = [&](Vec2 l) {
+    if (sigma <= 0.0) return (std::abs(l.x) < half.x && std::abs(l.y) < half.y) ? 1.0 : 0.0;
+    const double fx =
+        detail::normal_cdf((half.x - l.x) / sx) + detail::normal_cdf((half.x + l.x) / sx) - 1.0;
+    const double fy =
+        detail::normal_cdf((half.y - l.y) / sy) + detail::normal_cdf((half.y + l.y) / sy) - 1.0;
+    return fx * fy;
+  };
+  const auto& nodes = pixel_rule_.nodes;
+  const auto& weights = pixel_rule_.weights;
+  for (int y = y0; y <= y1; ++y) {
+    float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+    for (int x = x0; x <= x1; ++x) {
+      const Vec2 p{static_cast<double>(x), static_cast<double>(y)};
+      const Vec2 l = a_inv * (camera_.undistort(p) - c) - rel_um;
+      const double ex = (half.x - std::abs(l.x)) / gx;  // px inside the x edges (negative: outside)
+      const double ey = (half.y - std::abs(l.y)) / gy;
+      if (ex < -settle || ey < -settle) continue;
+      if (ex > settle && ey > settle) {
+        row[x] += 1.0F;
+        continue;
+      }
+      double sum = 0.0;
+      for (std::size_t iy = 0; iy < nodes.size(); ++iy) {
+        for (std::size_t ix = 0; ix < nodes.size(); ++ix) {
+          const Vec2 q = camera_.undistort(p + Vec2{nodes[ix], nodes[iy]});
+          const Vec2 lq = a_inv * (q - c) - rel_um;
+          double value = 0.0;
+          if (moving) {
+            for (std::size_t t = 0; t < time_rule_.nodes.size(); ++t) {
+              value += time_rule_.weights[t] * blurred(lq + time_rule_.nodes[t] * motion_um);
+            }
+          } else {
+            value = blurred(lq);
+          }
+          sum += weights[ix] * weights[iy] * value;
+        }
+      }
+      row[x] += static_cast<float>(sum);
+    }
+  }
+}
+
+bool CameraSimulator::complete(Vec2 centre_um, Vec2 stage_um, Vec2 motion_um) const noexcept {
+  const double xmax = width() - 0.5;
+  const double ymax = height() - 0.5;
+  for (double s : {-0.5, 0.5}) {
+    for (Vec2 o : outline(pattern_.half_size_um())) {
+      const Vec2 u = camera_.to_image(centre_um - stage_um - s * motion_um + o);
+      if (!(u.x >= -0.5 && u.x <= xmax && u.y >= -0.5 && u.y <= ymax)) return false;
+    }
+  }
+  return true;
+}
+
+double CameraSimulator::expected_grey(int x, int y) const noexcept {
+  const auto index =
+      static_cast<std::size_t>(y) * static_cast<std::size_t>(width()) + static_cast<std::size_t>(x);
+  const auto& p = scene_.pattern;
+  const double grey = p.background_grey + (p.feature_grey - p.background_grey) * coverage_[index];
+  return shading_.empty() ? grey : grey * shading_[index];
+}
+
+RenderStatus CameraSimulator::digitise(std::uint64_t frame_index, GrayView out) noexcept {
+  if (out.width() != width() || out.height() != height()) return RenderStatus::wrong_output_size;
+  const auto& p = scene_.pattern;
+  const auto& sensor = scene_.sensor;
+  const auto background = static_cast<float>(p.background_grey);
+  const auto contrast = static_cast<float>(p.feature_grey - p.background_grey);
+  const double read2 = sensor.read_noise_grey * sensor.read_noise_grey;
+  const double shot_gain = sensor.electrons_per_grey > 0.0 ? 1.0 / sensor.electrons_per_grey : 0.0;
+  Xoshiro256pp rng(sensor.seed, frame_index);
+  const NormalSampler normal;
+  const int w = width();
+  for (int y = 0; y < height(); ++y) {
+    const std::size_t offset = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+    const float* cov = coverage_.data() + offset;
+    const float* shade = shading_.empty() ? nullptr : shading_.data() + offset;
+    std::uint8_t* dst = out.row(y);
+    for (int x = 0; x < w; ++x) {
+      double grey = background + contrast * cov[x];
+      if (shade != nullptr) grey *= shade[x];
+      double sigma2 = read2;
+      if (shot_gain > 0.0) sigma2 += std::max(grey, 0.0) * shot_gain;
+      if (sigma2 > 0.0) grey += std::sqrt(sigma2) * normal(rng);
+      dst[x] = static_cast<std::uint8_t>(std::clamp(std::floor(grey + 0.5), 0.0, 255.0));
+    }
+  }
+  return RenderStatus::ok;
+}
+
+}  // namespace kiloservo::sim
