@@ -25,6 +25,7 @@ pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 add_subdirectory(src/core)
 add_subdirectory(src/io)
 add_subdirectory(src/calib)
+add_subdirectory(src/traj)
 add_subdirectory(src/sim)
 add_subdirectory(src)
 
