@@ -24,6 +24,7 @@ struct Command {
 };
 
 Command add_config_command(CLI::App& parent);
+Command add_plan_command(CLI::App& parent);
 Command add_render_command(CLI::App& parent);
 
 }  // namespace kiloservo::apps

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "kiloservo 0.1.0");
   const std::vector<Command> commands = {
       add_config_command(app),
+      add_plan_command(app),
       add_render_command(app),
   };
   try {
