@@ -56,12 +56,31 @@ Vec2 TelecentricCamera::undistort(Vec2 u) const noexcept {
   const Vec2 rd = u - params_.principal_point_px;
   const double rho_d = norm(rd);
   if (k1_over_r2_ == 0.0 || rho_d == 0.0) return u;
-  // Solve rho·(1 + k·rho²) = rho_d for rho.
-  double rho = rho_d;
-  for (int i = 0; i < 8; ++i) {
-    const double f = rho * (1.0 + k1_over_r2_ * rho * rho) - rho_d;
-    const double df = 1.0 + 3.0 * k1_over_r2_ * rho * rho;
-    rho -= f / df;
+  // Solve f(rho) = rho·(1 + k·rho²) - rho_d = 0 by Newton's method kept inside a bracket
+  // [lo, hi] with f(lo) <= 0 <= f(hi), bisecting when a step leaves it. For k < 0, f rises
+  // only up to rho = 1/sqrt(-3k): beyond that the distortion has folded over (no inverse),
+  // and the result is clamped there.
+  const double k = k1_over_r2_;
+  auto f = [&](double rho) { return rho * (1.0 + k * rho * rho) - rho_d; };
+  double lo = 0.0;
+  double hi = rho_d;
+  if (k < 0.0) {
+    lo = rho_d;
+    hi = 1.0 / std::sqrt(-3.0 * k);
+    if (f(hi) <= 0.0) return params_.principal_point_px + (hi / rho_d) * rd;
+  }
+  double rho = k > 0.0 ? rho_d / (1.0 + k * rho_d * rho_d) : rho_d;
+  for (int i = 0; i < 60; ++i) {
+    const double fr = f(rho);
+    if (fr <= 0.0) lo = rho; else hi = rho;
+    const double df = 1.0 + 3.0 * k * rho * rho;
+    double next = rho - fr / df;
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+    if (std::abs(next - rho) <= 1e-15 * rho_d) {
+      rho = next;
+      break;
+    }
+    rho = next;
   }
   return params_.principal_point_px + (rho / rho_d) * rd;
 }

@@ -45,7 +45,7 @@ void ConfigSchema::add(std::string key, int* field, Bounds bounds, std::string d
   fields_.push_back({std::move(key), field, bounds, std::move(doc)});
 }
 void ConfigSchema::add(std::string key, std::uint64_t* field, std::string doc) {
-  fields_.push_back({std::move(key), field, Bounds{0, 1.8446744073709552e19}, std::move(doc)});
+  fields_.push_back({std::move(key), field, Bounds{0}, std::move(doc)});
 }
 void ConfigSchema::add(std::string key, bool* field, std::string doc) {
   fields_.push_back({std::move(key), field, Bounds{}, std::move(doc)});
@@ -111,7 +111,12 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
                  std::string(e.description()));
   }
 
-  Error errors;
+  std::vector<std::pair<std::int64_t, std::string>> found;  // (line, message), sorted at the end
+  struct Collector {
+    std::vector<std::pair<std::int64_t, std::string>>& out;
+    std::int64_t line = 0;
+    void add(std::string m) { out.emplace_back(line, std::move(m)); }
+  } errors{found};
   // Staged assignments: applied only when the whole document is valid.
   std::vector<std::function<void()>> assignments;
 
@@ -120,6 +125,7 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
         for (auto&& [k, node] : table) {
           const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
           const std::string where = src + ":" + std::to_string(node.source().begin.line) + ": ";
+          errors.line = static_cast<std::int64_t>(node.source().begin.line);
           const Field* field = find(key);
           if (field == nullptr) {
             if (const toml::table* sub = node.as_table()) {
@@ -191,7 +197,13 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
         }
       };
   walk(root, "");
-  if (!errors.empty()) return errors;
+  if (!found.empty()) {
+    // toml++ visits keys in sorted order; report in the file's order.
+    std::stable_sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    Error all;
+    for (auto& [line, message] : found) all.add(std::move(message));
+    return all;
+  }
   for (auto& assign : assignments) assign();
   return {};
 }

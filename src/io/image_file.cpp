@@ -45,7 +45,7 @@ Expected<Image> read_image(const std::string& path) {
   auto bytes = read_file_bytes(path);
   if (!bytes) return bytes.error();
   const auto& b = *bytes;
-  if (b.size() >= 2 && b[0] == 'P' && b[1] == '5') return decode_pgm(b, path);
+  if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '7') return decode_pgm(b, path);  // any Netpbm
   if (b.size() >= 4 && b[0] == 0x89 && b[1] == 'P' && b[2] == 'N' && b[3] == 'G') return decode_png(b, path);
   if (b.empty()) return Error(path + ": the file is empty: expected a PGM (P5) or PNG image");
   return Error(path + ": not an image kiloservo reads: expected a binary PGM (P5) or a PNG");

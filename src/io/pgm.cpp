@@ -35,6 +35,10 @@ bool next_number(std::span<const std::uint8_t> bytes, std::size_t& pos, std::int
 Expected<Image> decode_pgm(std::span<const std::uint8_t> bytes, std::string_view name) {
   const std::string file(name);
   if (bytes.size() < 2 || bytes[0] != 'P' || bytes[1] != '5') {
+    if (bytes.size() >= 2 && bytes[0] == 'P' && bytes[1] >= '1' && bytes[1] <= '7') {
+      return Error(file + ": Netpbm type 'P" + static_cast<char>(bytes[1]) +
+                   "': only binary 8-bit greyscale PGM ('P5') is supported");
+    }
     return Error(file + ": not a binary PGM file: it must start with 'P5'");
   }
   std::size_t pos = 2;

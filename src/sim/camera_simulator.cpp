@@ -214,8 +214,14 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
   const bool moving = norm(motion_um) / std::max(gx, gy) >= kStillPx;
   const double settle =
       0.72 + kTailSigmas * sigma + 0.5 * std::max(motion_px.x, motion_px.y) + 0.05;
-  const double sx = gx * sigma;
-  const double sy = gy * sigma;
+  // The blur is the image plane's; distortion stretches it by the local magnification normal
+  // to each edge, |det J| / |J·tangent|, J the Jacobian of the distortion at the pixel.
+  const calib::Mat2& a = camera_.product_to_image();
+  const Vec2 tangent_x = (1.0 / std::hypot(a.b, a.d)) * Vec2{a.b, a.d};  // x edges run along product y
+  const Vec2 tangent_y = (1.0 / std::hypot(a.a, a.c)) * Vec2{a.a, a.c};
+  const double k = camera_.params().k1 / std::pow(camera_.params().distortion_radius_px, 2);
+  double sx = gx * sigma;
+  double sy = gy * sigma;
   // Blurred indicator in feature-local product coordinates l (µm).
   auto blurred = [&](Vec2 l) {
     if (sigma <= 0.0) return (std::abs(l.x) < half.x && std::abs(l.y) < half.y) ? 1.0 : 0.0;
@@ -231,7 +237,8 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
     float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
     for (int x = x0; x <= x1; ++x) {
       const Vec2 p{static_cast<double>(x), static_cast<double>(y)};
-      const Vec2 l = a_inv * (camera_.undistort(p) - c) - rel_um;
+      const Vec2 q = camera_.undistort(p);
+      const Vec2 l = a_inv * (q - c) - rel_um;
       const double ex = (half.x - std::abs(l.x)) / gx;  // px inside the x edges (negative: outside)
       const double ey = (half.y - std::abs(l.y)) / gy;
       if (ex < -settle || ey < -settle) continue;
@@ -239,11 +246,17 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
         row[x] += 1.0F;
         continue;
       }
+      if (k != 0.0) {
+        const Vec2 r = q - c;
+        const double stretch = 1.0 + k * dot(r, r);
+        const double det = stretch * (stretch + 2.0 * k * dot(r, r));
+        sx = gx * sigma * norm(stretch * tangent_x + 2.0 * k * dot(r, tangent_x) * r) / det;
+        sy = gy * sigma * norm(stretch * tangent_y + 2.0 * k * dot(r, tangent_y) * r) / det;
+      }
       double sum = 0.0;
       for (std::size_t iy = 0; iy < nodes.size(); ++iy) {
         for (std::size_t ix = 0; ix < nodes.size(); ++ix) {
-          const Vec2 q = camera_.undistort(p + Vec2{nodes[ix], nodes[iy]});
-          const Vec2 lq = a_inv * (q - c) - rel_um;
+          const Vec2 lq = a_inv * (camera_.undistort(p + Vec2{nodes[ix], nodes[iy]}) - c) - rel_um;
           double value = 0.0;
           if (moving) {
             for (std::size_t t = 0; t < time_rule_.nodes.size(); ++t) {

@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/sim/scene_config.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 namespace kiloservo::sim {
 
 void bind(io::ConfigSchema& s, SceneConfig& scene) {
@@ -63,7 +66,19 @@ Error validate(const SceneConfig& scene) {
     errors.add("camera.width_px x camera.height_px = " + std::to_string(c.width_px) + " x " +
                std::to_string(c.height_px) + ": must not exceed 64 Mpx");
   }
-  auto model = calib::TelecentricCamera::create(camera_params(c));
+  // Barrel distortion (k1 < 0) must reach every pixel: r·(1 + k1·r²/R²) rises only up to
+  // r = R/sqrt(-3·k1), where it reaches 2/3 of that; the farthest corner must lie within it.
+  const calib::CameraParams params = camera_params(c);
+  double r_max = 0.0;
+  for (Vec2 corner : {Vec2{-0.5, -0.5}, Vec2{c.width_px - 0.5, -0.5}, Vec2{-0.5, c.height_px - 0.5},
+                      Vec2{c.width_px - 0.5, c.height_px - 0.5}}) {
+    r_max = std::max(r_max, norm(corner - params.principal_point_px));
+  }
+  if (c.k1 < 0.0 && 2.0 / 3.0 * params.distortion_radius_px / std::sqrt(-3.0 * c.k1) < 1.1 * r_max) {
+    errors.add("camera.k1 = " + num(c.k1) + ": barrel distortion this strong folds over before the image corner " +
+               "(2R/(3 sqrt(-3 k1)) must exceed 1.1 times the corner's distance from the principal point)");
+  }
+  auto model = calib::TelecentricCamera::create(params);
   if (!model) errors.merge(model.error());
   return errors;
 }

@@ -51,7 +51,7 @@ class TelecentricCamera {
   [[nodiscard]] const Mat2& image_to_product() const noexcept { return a_inv_; }
 
   [[nodiscard]] Vec2 distort(Vec2 q_px) const noexcept;
-  // Inverse of distort() by Newton's method on the radius (fixed iteration count).
+  // Inverse of distort(): safeguarded Newton on the radius, at most 60 steps (5 in practice).
   [[nodiscard]] Vec2 undistort(Vec2 u_px) const noexcept;
   [[nodiscard]] Vec2 to_image(Vec2 d_product_um) const noexcept;
   [[nodiscard]] Vec2 to_product(Vec2 u_image_px) const noexcept;

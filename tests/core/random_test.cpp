@@ -1,0 +1,55 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/core/random.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace kiloservo {
+namespace {
+
+TEST(Random, SameSeedAndStreamGiveTheSameNumbers) {
+  Xoshiro256pp a(42, 7), b(42, 7), c(42, 8);
+  bool differs = false;
+  for (int i = 0; i < 100; ++i) {
+    const auto x = a();
+    EXPECT_EQ(x, b());
+    differs |= x != c();
+  }
+  EXPECT_TRUE(differs);
+}
+
+TEST(Random, NormalSamplerHasUnitMomentsAndGaussianTails) {
+  Xoshiro256pp rng(1234);
+  const NormalSampler normal;
+  constexpr int kN = 2'000'000;
+  double s1 = 0, s2 = 0, s3 = 0, s4 = 0;
+  int beyond2 = 0, beyond35 = 0;
+  for (int i = 0; i < kN; ++i) {
+    const double x = normal(rng);
+    s1 += x, s2 += x * x, s3 += x * x * x, s4 += x * x * x * x;
+    beyond2 += std::abs(x) > 2.0;
+    beyond35 += std::abs(x) > 3.5;
+  }
+  EXPECT_NEAR(s1 / kN, 0.0, 0.003);
+  EXPECT_NEAR(s2 / kN, 1.0, 0.004);
+  EXPECT_NEAR(s3 / kN, 0.0, 0.01);
+  EXPECT_NEAR(s4 / kN, 3.0, 0.03);
+  EXPECT_NEAR(static_cast<double>(beyond2) / kN, 0.0455003, 0.0005);    // 2 P(Z > 2)
+  EXPECT_NEAR(static_cast<double>(beyond35) / kN, 4.6525e-4, 0.00006);  // the ziggurat's tail
+}
+
+TEST(Random, UniformIsInTheHalfOpenUnitInterval) {
+  Xoshiro256pp rng(5);
+  double lo = 1, hi = 0, sum = 0;
+  for (int i = 0; i < 100000; ++i) {
+    const double u = rng.uniform();
+    lo = std::min(lo, u), hi = std::max(hi, u), sum += u;
+  }
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LT(hi, 1.0);
+  EXPECT_NEAR(sum / 100000, 0.5, 0.003);
+}
+
+}  // namespace
+}  // namespace kiloservo
