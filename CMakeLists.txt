@@ -24,6 +24,7 @@ pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 # Modules, in dependency order: each may use only those before it (README, "Architecture").
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/detect)
 add_subdirectory(src/calib)
 add_subdirectory(src/traj)
 add_subdirectory(src/sim)

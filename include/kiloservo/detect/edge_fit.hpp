@@ -1,0 +1,43 @@
+// SPDX-License-Identifier: MIT
+// Robust straight-line fits to the sub-pixel points of one feature edge, and their crossings.
+//
+// An edge is t = c0 + c1·(s - s_ref): s runs along the edge (x for the top and bottom edges, y for
+// the left and right ones) and t across it. The fit is least squares, then points farther than
+// max(k·1.4826·MAD, tolerance) from the line are rejected and the line refitted, twice: dust,
+// scratches and defects on an edge move a few points far, not the line.
+//
+// Real-time contract: noexcept, no allocation (the caller passes the scratch span).
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "kiloservo/core/vec2.hpp"
+
+namespace kiloservo::detect {
+
+struct EdgeLine {
+  double c0 = 0.0;      // t at s_ref
+  double c1 = 0.0;      // dt/ds
+  double s_ref = 0.0;   // mean s of the inliers
+  double rms_px = 0.0;  // inliers' residual
+  int points = 0;
+  int inliers = 0;
+  [[nodiscard]] bool valid() const noexcept { return inliers >= 2; }
+  [[nodiscard]] double at(double s) const noexcept { return c0 + c1 * (s - s_ref); }
+};
+
+struct EdgeFitOptions {
+  double reject_sigmas = 3.5;      // outlier gate in robust standard deviations
+  double min_tolerance_px = 0.05;  // never reject closer than this
+};
+
+// `inlier` receives 1 for kept points; `scratch` holds at least s.size() doubles.
+EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
+                       std::span<std::uint8_t> inlier, std::span<double> scratch,
+                       const EdgeFitOptions& options = {}) noexcept;
+
+// The crossing of a horizontal-ish edge y = h(x) and a vertical-ish edge x = v(y).
+Vec2 intersect(const EdgeLine& horizontal, const EdgeLine& vertical) noexcept;
+
+}  // namespace kiloservo::detect

@@ -1,0 +1,125 @@
+// SPDX-License-Identifier: MIT
+// FeatureDetector: the sub-pixel centres of the complete rectangular features in one frame.
+//
+// Stages: Otsu threshold (otsu.hpp) → run-based labelling (labelling.hpp) → gates (incomplete,
+// noise, dust, merged) → a centre per accepted blob, by one of two methods:
+//   paper     section 3.2 of the paper, as written (paper_centre.hpp);
+//   edge_fit  sub-pixel edge points along the straight length of all four edges (corners
+//             excluded) by the unbiased area estimator (subpixel_edge.hpp), with substrate and
+//             feature levels measured locally along each edge (vignetting), a robust line per
+//             edge (edge_fit.hpp), and the centre, size, orientation and fit residual from them.
+//
+// Use: validate(config) once; DetectorWorkspace workspace(config, max_width, max_height); then
+// per frame detect(image, config, workspace) and read workspace.features().
+//
+// Real-time contract: the workspace allocates everything at construction; detect() is noexcept,
+// allocates nothing, and takes time linear in the pixels. It works on any strided view (a camera
+// buffer in place). A frame without features (uniform, noise only, too little contrast) is not an
+// error: the list is empty and the status ok.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "kiloservo/core/expected.hpp"
+#include "kiloservo/core/image.hpp"
+#include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/labelling.hpp"
+#include "kiloservo/detect/otsu.hpp"
+
+namespace kiloservo::detect {
+
+enum class Method { paper, edge_fit };
+
+struct DetectorConfig {
+  Method method = Method::edge_fit;
+  Polarity polarity = Polarity::automatic;  // automatic: bright, and dark if bright finds none
+  int histogram_step = 2;         // the Otsu histogram samples every n-th pixel of every n-th row
+  double min_contrast_grey = 20;  // Otsu's two class means closer than this: no features
+  // Gates on the thresholded blobs (features touching the border are always rejected).
+  int min_area_px = 16;
+  int min_size_px = 4;    // box width and height
+  double min_fill = 0.6;  // blob area / box area: rejects merged pairs bridged by a defect
+  double size_tolerance =
+      0.25;                   // box width/height within ±25 % of the frame's median (or expected)
+  int expected_width_px = 0;  // 0: the median of the frame's candidates
+  int expected_height_px = 0;
+  // edge_fit
+  double edge_window_px = 2.0;    // half width of the area window around an edge
+  double corner_margin_px = 3.0;  // edge points this close to a corner are not used
+  int max_features = 1024;
+  int max_edge_points = 1 << 16;  // recorded for overlays; beyond it, points are not recorded
+};
+
+// Every violation, one line each: "detect: edge_window_px = 0: must be in [1, 8]".
+Error validate(const DetectorConfig& config);
+
+struct Feature {
+  Vec2 centre_px;                 // DESIGN.md pixel convention
+  Box box;                        // the thresholded blob's pixel-accurate bounding box
+  double width_px = 0.0;          // edge_fit: distance between the left and right edge lines
+  double height_px = 0.0;         // edge_fit: distance between the top and bottom edge lines
+  double orientation_deg = 0.0;   // edge_fit: angle of the feature's x axis, atan2(dy, dx)
+  double quality_px = 0.0;        // edge_fit: RMS residual of the edge points (px); paper: 0
+  std::uint32_t first_point = 0;  // its edge points in DetectorWorkspace::edge_points()
+  std::uint32_t point_count = 0;
+};
+
+enum class DetectStatus {
+  ok,
+  image_too_small,    // narrower or lower than 3 px
+  image_too_large,    // larger than the workspace was sized for
+  too_many_blobs,     // the labelling's capacity overflowed (noise): features may be missing
+  too_many_features,  // more accepted features than max_features: the first ones are kept
+};
+
+const char* to_string(DetectStatus status) noexcept;
+
+class DetectorWorkspace {
+ public:
+  DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height);
+
+  [[nodiscard]] std::span<const Feature> features() const noexcept {
+    return {features_.data(), feature_count_};
+  }
+  [[nodiscard]] std::span<const Vec2> edge_points() const noexcept {
+    return {points_.data(), point_count_};
+  }
+  [[nodiscard]] int threshold() const noexcept { return otsu_.threshold; }
+  [[nodiscard]] Polarity polarity_used() const noexcept { return polarity_used_; }
+  [[nodiscard]] const LabellingWorkspace& labelling() const noexcept { return labelling_; }
+  // Counters of the last frame.
+  [[nodiscard]] int rejected_incomplete() const noexcept { return rejected_incomplete_; }
+  [[nodiscard]] int rejected_size() const noexcept { return rejected_size_; }
+  [[nodiscard]] int failed_fits() const noexcept { return failed_fits_; }
+  [[nodiscard]] int saturated_px() const noexcept { return saturated_px_; }
+
+ private:
+  friend DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
+                             DetectorWorkspace& workspace) noexcept;
+  friend struct DetectorAccess;
+  LabellingWorkspace labelling_;
+  Histogram histogram_{};
+  OtsuResult otsu_;
+  Polarity polarity_used_ = Polarity::bright;
+  std::vector<Feature> features_;
+  std::size_t feature_count_ = 0;
+  std::vector<Vec2> points_;
+  std::size_t point_count_ = 0;
+  std::vector<int> sizes_;  // median scratch
+  // Per-edge scratch, one entry per point along an edge.
+  std::vector<double> s_, t_, sums_, lengths_, outside_, scratch_;
+  std::vector<double> substrate_, feature_;
+  std::vector<std::uint8_t> inlier_;
+  int rejected_incomplete_ = 0;
+  int rejected_size_ = 0;
+  int failed_fits_ = 0;
+  int saturated_px_ = 0;
+};
+
+DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
+                    DetectorWorkspace& workspace) noexcept;
+
+}  // namespace kiloservo::detect

@@ -1,0 +1,463 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/feature_detector.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+#include "kiloservo/detect/edge_fit.hpp"
+#include "kiloservo/detect/paper_centre.hpp"
+#include "kiloservo/detect/subpixel_edge.hpp"
+
+namespace kiloservo::detect {
+
+const char* to_string(DetectStatus status) noexcept {
+  switch (status) {
+    case DetectStatus::ok:
+      return "ok";
+    case DetectStatus::image_too_small:
+      return "image smaller than 3 x 3 px";
+    case DetectStatus::image_too_large:
+      return "image larger than the detector's workspace";
+    case DetectStatus::too_many_blobs:
+      return "too many blobs (noise?): features may be missing";
+    case DetectStatus::too_many_features:
+      return "more features than max_features";
+  }
+  return "unknown";
+}
+
+Error validate(const DetectorConfig& c) {
+  Error errors;
+  const auto check = [&errors](const char* name, double value, double lo, double hi) {
+    if (!(value >= lo && value <= hi)) {
+      char message[160];
+      std::snprintf(message, sizeof message, "detect: %s = %g: must be in [%g, %g]", name, value,
+                    lo, hi);
+      errors.add(message);
+    }
+  };
+  check("histogram_step", c.histogram_step, 1, 16);
+  check("min_contrast_grey", c.min_contrast_grey, 0, 255);
+  check("min_area_px", c.min_area_px, 1, 1e9);
+  check("min_size_px", c.min_size_px, 1, 1e6);
+  check("min_fill", c.min_fill, 0, 1);
+  check("size_tolerance", c.size_tolerance, 0, 10);
+  check("expected_width_px", c.expected_width_px, 0, 1e6);
+  check("expected_height_px", c.expected_height_px, 0, 1e6);
+  check("edge_window_px", c.edge_window_px, 1, 8);
+  check("corner_margin_px", c.corner_margin_px, 0, 32);
+  check("max_features", c.max_features, 1, 1 << 20);
+  check("max_edge_points", c.max_edge_points, 0, 1 << 26);
+  return errors;
+}
+
+DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
+    : labelling_(max_width, max_height, std::max(4 * config.max_features, 4096)),
+      features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
+      points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
+      sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))) {
+  const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
+  for (auto* v : {&s_, &t_, &sums_, &lengths_, &outside_, &substrate_, &feature_}) v->resize(4 * n);
+  scratch_.resize(n);
+  inlier_.resize(n);
+}
+
+namespace {
+
+// Which side the feature is on, and whether the edge runs along x (top, bottom) or y.
+struct EdgeSide {
+  bool along_x;
+  bool feature_after;  // feature on the +t side
+};
+constexpr std::array<EdgeSide, 4> kEdges = {{
+    {true, true},    // top
+    {true, false},   // bottom
+    {false, true},   // left
+    {false, false},  // right
+}};
+enum { kTop = 0, kBottom = 1, kLeft = 2, kRight = 3 };
+
+PixelLine profile(ConstGrayView image, bool along_x, int s) noexcept {
+  // An edge along x is crossed by column s; an edge along y by row s.
+  if (along_x) return {image.data() + s, image.stride(), 0, image.height() - 1};
+  return {image.row(s), 1, 0, image.width() - 1};
+}
+
+struct Levels {
+  double substrate;
+  double feature;
+  bool brighter;  // feature brighter than substrate
+};
+
+// Linear regression sums of a level along an edge.
+struct LevelFit {
+  double n = 0, s = 0, ss = 0, v = 0, sv = 0;
+  void add(double at, double value) noexcept {
+    n += 1;
+    s += at;
+    ss += at * at;
+    v += value;
+    sv += at * value;
+  }
+  [[nodiscard]] double mean() const noexcept { return v / n; }
+  // The level at `at`: linear when the samples span enough of the edge, else their mean.
+  [[nodiscard]] double at(double where) const noexcept {
+    const double var = ss / n - (s / n) * (s / n);
+    if (n < 8 || var < 4.0) return mean();
+    const double slope = (sv / n - (s / n) * (v / n)) / var;
+    return mean() + slope * (where - s / n);
+  }
+};
+
+struct FeatureFit {
+  std::array<EdgeLine, 4> lines;
+  std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
+  std::array<int, 4> count{};
+};
+
+class EdgeFitter {
+ public:
+  EdgeFitter(ConstGrayView image, const DetectorConfig& config, const Levels& global,
+             DetectorWorkspace& ws, std::vector<double>& s, std::vector<double>& t,
+             std::vector<double>& sums, std::vector<double>& lengths, std::vector<double>& outside,
+             std::vector<double>& substrate, std::vector<double>& feature,
+             std::vector<double>& scratch, std::vector<std::uint8_t>& inlier) noexcept
+      : image_(image),
+        config_(config),
+        global_(global),
+        s_(s),
+        t_(t),
+        sums_(sums),
+        lengths_(lengths),
+        outside_(outside),
+        substrate_(substrate),
+        feature_(feature),
+        scratch_(scratch),
+        inlier_(inlier) {
+    (void)ws;
+  }
+
+  // Coarse lines from the level crossings on the central half of each edge.
+  bool coarse(const Box& box, FeatureFit& fit) noexcept {
+    const double level = 0.5 * (global_.substrate + global_.feature);
+    const std::size_t stride = s_.size() / 4;
+    for (int e = 0; e < 4; ++e) {
+      const EdgeSide side = kEdges[static_cast<std::size_t>(e)];
+      const int length = side.along_x ? box.width : box.height;
+      const int origin = side.along_x ? box.x : box.y;
+      const int near = side.along_x ? box.y : box.x;
+      const int extent = side.along_x ? box.height : box.width;
+      const int from = side.feature_after ? near - 2 : near + extent + 1;
+      const int to = near + extent / 2;
+      const int dir = side.feature_after ? 1 : -1;
+      double* s = s_.data() + stride * static_cast<std::size_t>(e);
+      double* t = t_.data() + stride * static_cast<std::size_t>(e);
+      std::size_t n = 0;
+      for (int k = origin + length / 4; k <= origin + (3 * length) / 4; k += 2) {
+        const double c = level_crossing(profile(image_, side.along_x, k), from, to, dir, level,
+                                        global_.brighter);
+        if (std::isnan(c)) continue;
+        s[n] = k;
+        t[n++] = c;
+      }
+      if (n < 2) return false;
+      fit.lines[static_cast<std::size_t>(e)] =
+          fit_edge_line({s, n}, {t, n}, {inlier_.data(), n}, {scratch_.data(), n});
+      if (!fit.lines[static_cast<std::size_t>(e)].valid()) return false;
+    }
+    return true;
+  }
+
+  // One refinement: area edge points along the straight length of each edge, robust lines.
+  bool refine(FeatureFit& fit) noexcept {
+    const std::array<Vec2, 4> corners = corners_of(fit);  // TL, TR, BL, BR
+    const double h = config_.edge_window_px;
+    const double m = config_.corner_margin_px;
+    const std::size_t stride = s_.size() / 4;
+    std::array<LevelFit, 4> substrate_fit{};
+    std::array<LevelFit, 4> feature_fit{};
+    std::array<std::size_t, 4> counts{};
+    for (int e = 0; e < 4; ++e) {
+      const auto ue = static_cast<std::size_t>(e);
+      const EdgeSide side = kEdges[ue];
+      double lo_end, hi_end;
+      switch (e) {
+        case kTop:
+          lo_end = corners[0].x;
+          hi_end = corners[1].x;
+          break;
+        case kBottom:
+          lo_end = corners[2].x;
+          hi_end = corners[3].x;
+          break;
+        case kLeft:
+          lo_end = corners[0].y;
+          hi_end = corners[2].y;
+          break;
+        default:
+          lo_end = corners[1].y;
+          hi_end = corners[3].y;
+          break;
+      }
+      const int limit = (side.along_x ? image_.width() : image_.height()) - 1;
+      const int s_lo = std::max(static_cast<int>(std::ceil(lo_end + m)), 0);
+      const int s_hi = std::min(static_cast<int>(std::floor(hi_end - m)), limit);
+      const int away = side.feature_after ? -1 : 1;  // towards the substrate along t
+      std::size_t n = 0;
+      double* s = s_.data() + stride * ue;
+      double* t = t_.data() + stride * ue;
+      double* sums = sums_.data() + stride * ue;
+      double* lengths = lengths_.data() + stride * ue;
+      double* outside = outside_.data() + stride * ue;
+      double* half = substrate_.data() + stride * ue;
+      for (int k = s_lo; k <= s_hi && n < stride; ++k) {
+        const PixelLine line = profile(image_, side.along_x, k);
+        const double t0 = fit.lines[ue].at(k);
+        // Near the image border the window shrinks symmetrically: the blur tails it cuts off
+        // then cancel, where filling the missing pixels with the substrate level would not.
+        const double hk = std::min({h, t0 + 0.5, line.last + 0.5 - t0});
+        if (hk < 0.5) continue;
+        const WindowSum sum = window_sum(line, t0 - hk, t0 + hk);
+        s[n] = k;
+        t[n] = t0;
+        half[n] = hk;
+        sums[n] = sum.inside;
+        lengths[n] = sum.inside_length;
+        outside[n] = sum.outside_length;
+        ++n;
+        // Levels from the two pixels just beyond the window on each side.
+        const int ub = static_cast<int>(std::lround(t0 + away * (h + 1.0)));
+        const int uf = static_cast<int>(std::lround(t0 - away * (h + 1.0)));
+        for (int j = 0; j < 2; ++j) {
+          if (line.inside(ub + away * j)) substrate_fit[ue].add(k, line.at(ub + away * j));
+          if (line.inside(uf - away * j)) feature_fit[ue].add(k, line.at(uf - away * j));
+        }
+      }
+      counts[ue] = n;
+    }
+    for (int e = 0; e < 4; ++e) {
+      const auto ue = static_cast<std::size_t>(e);
+      const EdgeSide side = kEdges[ue];
+      const std::size_t n = counts[ue];
+      if (n < 3) return false;
+      // An edge without its own samples (at the image border) borrows the perpendicular pair's.
+      const LevelFit* sub = &substrate_fit[ue];
+      const LevelFit* fea = &feature_fit[ue];
+      const std::size_t other = side.along_x ? 2 : 0;
+      if (sub->n < 2)
+        sub = substrate_fit[other].n >= substrate_fit[other + 1].n ? &substrate_fit[other]
+                                                                   : &substrate_fit[other + 1];
+      if (fea->n < 2)
+        fea = feature_fit[other].n >= feature_fit[other + 1].n ? &feature_fit[other]
+                                                               : &feature_fit[other + 1];
+      const bool own_sub = sub == &substrate_fit[ue];
+      const bool own_fea = fea == &feature_fit[ue];
+      double* s = s_.data() + stride * ue;
+      double* t = t_.data() + stride * ue;
+      const double* sums = sums_.data() + stride * ue;
+      const double* lengths = lengths_.data() + stride * ue;
+      const double* outside = outside_.data() + stride * ue;
+      const double* half = substrate_.data() + stride * ue;
+      for (std::size_t i = 0; i < n; ++i) {
+        double b = sub->n >= 1 ? (own_sub ? sub->at(s[i]) : sub->mean()) : global_.substrate;
+        double f = fea->n >= 1 ? (own_fea ? fea->at(s[i]) : fea->mean()) : global_.feature;
+        if (std::abs(f - b) < 1.0) {
+          b = global_.substrate;
+          f = global_.feature;
+        }
+        const double lo = t[i] - half[i];
+        const double hi = t[i] + half[i];
+        WindowSum sum{sums[i], lengths[i], outside[i]};
+        t[i] = area_edge_position(sum, lo, hi, b, f, side.feature_after);
+      }
+      fit.first[ue] = static_cast<int>(stride * ue);
+      fit.count[ue] = static_cast<int>(n);
+      fit.lines[ue] = fit_edge_line({s, n}, {t, n}, {inlier_.data(), n}, {scratch_.data(), n});
+      if (fit.lines[ue].inliers < 3) return false;
+    }
+    return true;
+  }
+
+  static std::array<Vec2, 4> corners_of(const FeatureFit& fit) noexcept {
+    return {intersect(fit.lines[kTop], fit.lines[kLeft]),
+            intersect(fit.lines[kTop], fit.lines[kRight]),
+            intersect(fit.lines[kBottom], fit.lines[kLeft]),
+            intersect(fit.lines[kBottom], fit.lines[kRight])};
+  }
+
+  [[nodiscard]] const std::vector<double>& s() const noexcept { return s_; }
+  [[nodiscard]] const std::vector<double>& t() const noexcept { return t_; }
+
+ private:
+  ConstGrayView image_;
+  const DetectorConfig& config_;
+  Levels global_;
+  std::vector<double>& s_;
+  std::vector<double>& t_;
+  std::vector<double>& sums_;
+  std::vector<double>& lengths_;
+  std::vector<double>& outside_;
+  std::vector<double>& substrate_;
+  std::vector<double>& feature_;
+  std::vector<double>& scratch_;
+  std::vector<std::uint8_t>& inlier_;
+};
+
+int median(std::span<int> values) noexcept {
+  auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+bool within(int value, int expected, double tolerance) noexcept {
+  return std::abs(value - expected) <= tolerance * expected + 0.5;
+}
+
+}  // namespace
+
+struct DetectorAccess {
+  // Gates the last labelling; returns the number of accepted blobs, marking them in sizes_.
+  static int accepted(DetectorWorkspace& ws, const DetectorConfig& c, bool count_only) noexcept {
+    const auto blobs = ws.labelling_.blobs();
+    const auto candidate = [&c](const Blob& b) {
+      if (b.touches_border) return false;
+      if (b.area_px < c.min_area_px) return false;
+      if (b.box.width < c.min_size_px || b.box.height < c.min_size_px) return false;
+      const double fill =
+          static_cast<double>(b.area_px) / (static_cast<double>(b.box.width) * b.box.height);
+      return fill >= c.min_fill;
+    };
+    std::size_t n = 0;
+    const std::size_t half = ws.sizes_.size() / 2;
+    for (const Blob& b : blobs) {
+      if (!candidate(b) || n >= half) continue;
+      ws.sizes_[n] = b.box.width;
+      ws.sizes_[half + n] = b.box.height;
+      ++n;
+    }
+    if (n == 0) return 0;
+    const int expected_w =
+        c.expected_width_px > 0 ? c.expected_width_px : median({ws.sizes_.data(), n});
+    const int expected_h =
+        c.expected_height_px > 0 ? c.expected_height_px : median({ws.sizes_.data() + half, n});
+    int accepted = 0;
+    int incomplete = 0;
+    int rejected = 0;
+    std::size_t k = 0;
+    for (const Blob& b : blobs) {
+      bool ok = candidate(b) && within(b.box.width, expected_w, c.size_tolerance) &&
+                within(b.box.height, expected_h, c.size_tolerance);
+      if (b.touches_border) {
+        ++incomplete;
+      } else if (!ok && b.area_px >= c.min_area_px) {
+        ++rejected;
+      }
+      if (!count_only && k < ws.sizes_.size()) ws.sizes_[k] = ok ? 1 : 0;
+      ++k;
+      accepted += ok ? 1 : 0;
+    }
+    if (!count_only) {
+      ws.rejected_incomplete_ = incomplete;
+      ws.rejected_size_ = rejected;
+    }
+    return accepted;
+  }
+};
+
+DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
+                    DetectorWorkspace& ws) noexcept {
+  ws.feature_count_ = 0;
+  ws.point_count_ = 0;
+  ws.rejected_incomplete_ = 0;
+  ws.rejected_size_ = 0;
+  ws.failed_fits_ = 0;
+  ws.saturated_px_ = 0;
+  if (image.width() < 3 || image.height() < 3) return DetectStatus::image_too_small;
+  if (image.width() > ws.labelling_.max_width() || image.height() > ws.labelling_.max_height()) {
+    return DetectStatus::image_too_large;
+  }
+  compute_histogram(image, config.histogram_step, ws.histogram_);
+  ws.saturated_px_ =
+      static_cast<int>(ws.histogram_[255]) * config.histogram_step * config.histogram_step;
+  ws.otsu_ = otsu_threshold(ws.histogram_);
+  if (ws.otsu_.mean_above - ws.otsu_.mean_below < config.min_contrast_grey) return DetectStatus::ok;
+
+  DetectStatus status = DetectStatus::ok;
+  Polarity polarity = config.polarity == Polarity::dark ? Polarity::dark : Polarity::bright;
+  LabelStatus label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);
+  if (config.polarity == Polarity::automatic &&
+      DetectorAccess::accepted(ws, config, /*count_only=*/true) == 0) {
+    polarity = Polarity::dark;
+    label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);
+  }
+  ws.polarity_used_ = polarity;
+  if (label_status == LabelStatus::too_many_blobs) status = DetectStatus::too_many_blobs;
+  DetectorAccess::accepted(ws, config, /*count_only=*/false);
+
+  const bool bright = polarity == Polarity::bright;
+  const Levels global{bright ? ws.otsu_.mean_below : ws.otsu_.mean_above,
+                      bright ? ws.otsu_.mean_above : ws.otsu_.mean_below, bright};
+  EdgeFitter fitter(image, config, global, ws, ws.s_, ws.t_, ws.sums_, ws.lengths_, ws.outside_,
+                    ws.substrate_, ws.feature_, ws.scratch_, ws.inlier_);
+  const auto blobs = ws.labelling_.blobs();
+  for (std::size_t i = 0; i < blobs.size(); ++i) {
+    if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;
+    if (ws.feature_count_ == ws.features_.size()) {
+      status = DetectStatus::too_many_features;
+      break;
+    }
+    const Box& box = blobs[i].box;
+    Feature feature;
+    feature.box = box;
+    feature.width_px = box.width;
+    feature.height_px = box.height;
+    feature.first_point = static_cast<std::uint32_t>(ws.point_count_);
+    if (config.method == Method::paper) {
+      const PaperCentre paper = paper_centre(image, box);
+      if (!paper.valid) {
+        ++ws.failed_fits_;
+        continue;
+      }
+      feature.centre_px = paper.centre_px;
+      for (const Vec2& p : paper.points_px) {
+        if (ws.point_count_ < ws.points_.size()) ws.points_[ws.point_count_++] = p;
+      }
+    } else {
+      FeatureFit fit;
+      if (!fitter.coarse(box, fit) || !fitter.refine(fit) || !fitter.refine(fit)) {
+        ++ws.failed_fits_;
+        continue;
+      }
+      const auto c = EdgeFitter::corners_of(fit);
+      feature.centre_px = 0.25 * (c[0] + c[1] + c[2] + c[3]);
+      feature.width_px = 0.5 * (norm(c[1] - c[0]) + norm(c[3] - c[2]));
+      feature.height_px = 0.5 * (norm(c[2] - c[0]) + norm(c[3] - c[1]));
+      const double angle =
+          0.25 * (std::atan(fit.lines[kTop].c1) + std::atan(fit.lines[kBottom].c1) -
+                  std::atan(fit.lines[kLeft].c1) - std::atan(fit.lines[kRight].c1));
+      feature.orientation_deg = angle * 180.0 / std::numbers::pi;
+      double sum_sq = 0.0;
+      for (const EdgeLine& line : fit.lines) sum_sq += line.rms_px * line.rms_px;
+      feature.quality_px = std::sqrt(0.25 * sum_sq);
+      for (int e = 0; e < 4; ++e) {
+        const auto ue = static_cast<std::size_t>(e);
+        const bool along_x = kEdges[ue].along_x;
+        for (int k = 0; k < fit.count[ue]; ++k) {
+          if (ws.point_count_ >= ws.points_.size()) break;
+          const auto at = static_cast<std::size_t>(fit.first[ue] + k);
+          const double s = fitter.s()[at];
+          const double t = fitter.t()[at];
+          ws.points_[ws.point_count_++] = along_x ? Vec2{s, t} : Vec2{t, s};
+        }
+      }
+    }
+    feature.point_count = static_cast<std::uint32_t>(ws.point_count_) - feature.first_point;
+    ws.features_[ws.feature_count_++] = feature;
+  }
+  return status;
+}
+
+}  // namespace kiloservo::detect

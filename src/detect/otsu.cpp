@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/otsu.hpp"
+
+namespace kiloservo::detect {
+
+void compute_histogram(ConstGrayView image, int step, Histogram& out) noexcept {
+  // Four interleaved count tables break the store-to-load dependency of runs of equal pixels.
+  std::array<std::array<std::uint32_t, 256>, 4> counts{};
+  if (step < 1) step = 1;
+  for (int y = 0; y < image.height(); y += step) {
+    const std::uint8_t* row = image.row(y);
+    int x = 0;
+    if (step == 1) {
+      for (; x + 4 <= image.width(); x += 4) {
+        ++counts[0][row[x]];
+        ++counts[1][row[x + 1]];
+        ++counts[2][row[x + 2]];
+        ++counts[3][row[x + 3]];
+      }
+      for (; x < image.width(); ++x) ++counts[0][row[x]];
+    } else {
+      int k = 0;
+      for (; x < image.width(); x += step, k = (k + 1) & 3)
+        ++counts[static_cast<std::size_t>(k)][row[x]];
+    }
+  }
+  for (std::size_t g = 0; g < 256; ++g) {
+    out[g] = counts[0][g] + counts[1][g] + counts[2][g] + counts[3][g];
+  }
+}
+
+OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
+  std::uint64_t total = 0;
+  std::uint64_t total_sum = 0;
+  int lowest = -1;
+  for (std::size_t g = 0; g < 256; ++g) {
+    total += histogram[g];
+    total_sum += static_cast<std::uint64_t>(g) * histogram[g];
+    if (lowest < 0 && histogram[g] != 0) lowest = static_cast<int>(g);
+  }
+  OtsuResult result;
+  if (total == 0) return result;
+  // Between-class variance times total²: (n1·s0 - n0·s1)² / (n0·n1), in exact integers up to
+  // the square (n0, s0: count and grey sum at or below t).
+  double best = -1.0;
+  int best_t = lowest;
+  std::uint64_t n0 = 0;
+  std::uint64_t s0 = 0;
+  std::uint64_t best_n0 = total;
+  std::uint64_t best_s0 = total_sum;
+  for (int t = 0; t < 255; ++t) {
+    n0 += histogram[static_cast<std::size_t>(t)];
+    s0 += static_cast<std::uint64_t>(t) * histogram[static_cast<std::size_t>(t)];
+    const std::uint64_t n1 = total - n0;
+    if (n0 == 0 || n1 == 0) continue;
+    const std::uint64_t s1 = total_sum - s0;
+    const double d = static_cast<double>(static_cast<std::int64_t>(n1 * s0) -
+                                         static_cast<std::int64_t>(n0 * s1));
+    const double variance = d * d / (static_cast<double>(n0) * static_cast<double>(n1));
+    if (variance > best) {
+      best = variance;
+      best_t = t;
+      best_n0 = n0;
+      best_s0 = s0;
+    }
+  }
+  result.threshold = best_t;
+  result.count_below = best_n0;
+  result.count_above = total - best_n0;
+  result.mean_below = static_cast<double>(best_s0) / static_cast<double>(best_n0);
+  result.mean_above = result.count_above == 0 ? result.mean_below
+                                              : static_cast<double>(total_sum - best_s0) /
+                                                    static_cast<double>(result.count_above);
+  return result;
+}
+
+}  // namespace kiloservo::detect

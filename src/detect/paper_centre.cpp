@@ -1,0 +1,76 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/paper_centre.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "kiloservo/detect/subpixel_edge.hpp"
+
+namespace kiloservo::detect {
+namespace {
+
+// Gradient norm at row j of column x: the symmetric derivative.
+double gradient_norm(ConstGrayView image, int x, int j) noexcept {
+  return std::abs(0.5 *
+                  (static_cast<double>(image(x, j + 1)) - static_cast<double>(image(x, j - 1))));
+}
+
+// The sub-pixel row of the strongest vertical gradient in column x near `row` (± 2 rows).
+double edge_row(ConstGrayView image, int x, int row) noexcept {
+  const int lo = std::max(row - 2, 1);
+  const int hi = std::min(row + 2, image.height() - 2);
+  if (lo > hi) return row;
+  int best = lo;
+  double best_norm = -1.0;
+  for (int j = lo; j <= hi; ++j) {
+    const double g = gradient_norm(image, x, j);
+    if (g > best_norm) {
+      best_norm = g;
+      best = j;
+    }
+  }
+  if (best - 1 < 1 || best + 1 > image.height() - 2) return best;
+  return best + parabola_peak_offset(gradient_norm(image, x, best - 1), best_norm,
+                                     gradient_norm(image, x, best + 1));
+}
+
+// The average over columns hx - 1, hx, hx + 1.
+double averaged_edge_row(ConstGrayView image, int hx, int row) noexcept {
+  double sum = 0.0;
+  int n = 0;
+  for (int x = hx - 1; x <= hx + 1; ++x) {
+    if (x < 0 || x >= image.width()) continue;
+    sum += edge_row(image, x, row);
+    ++n;
+  }
+  return n > 0 ? sum / n : row;
+}
+
+}  // namespace
+
+PaperCentre paper_centre(ConstGrayView image, const Box& box) noexcept {
+  PaperCentre result;
+  if (image.height() < 3 || box.width < 1 || box.height < 1) return result;
+  const int hx1 = box.x + static_cast<int>(0.2 * box.width);
+  const int hx2 = box.x + static_cast<int>(0.8 * box.width);
+  // The edge lies between the box's first (last) row and the row outside it: the strongest
+  // symmetric gradient is on one of them.
+  const int top_row = box.y;
+  const int bottom_row = box.y + box.height - 1;
+  const Vec2 top1{static_cast<double>(hx1), averaged_edge_row(image, hx1, top_row)};
+  const Vec2 top2{static_cast<double>(hx2), averaged_edge_row(image, hx2, top_row)};
+  const Vec2 bottom1{static_cast<double>(hx1), averaged_edge_row(image, hx1, bottom_row)};
+  const Vec2 bottom2{static_cast<double>(hx2), averaged_edge_row(image, hx2, bottom_row)};
+  result.points_px = {top1, top2, bottom1, bottom2};
+  // Diagonals top1 → bottom2 and top2 → bottom1.
+  const Vec2 d1 = bottom2 - top1;
+  const Vec2 d2 = bottom1 - top2;
+  const double denominator = cross(d1, d2);
+  if (std::abs(denominator) < 1e-12) return result;
+  const double t = cross(top2 - top1, d2) / denominator;
+  result.centre_px = top1 + t * d1;
+  result.valid = true;
+  return result;
+}
+
+}  // namespace kiloservo::detect

@@ -1,0 +1,274 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/feature_detector.hpp"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "allocation_counter.hpp"
+#include "kiloservo/core/random.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+
+namespace kiloservo::detect {
+namespace {
+
+struct Rendered {
+  Image image;
+  std::vector<sim::FeatureTruth> truth;
+};
+
+Rendered render(const sim::SceneConfig& scene, Vec2 stage_um = {}, std::uint64_t frame = 0) {
+  auto simulator = sim::CameraSimulator::create(scene);
+  EXPECT_TRUE(simulator) << (simulator ? "" : simulator.error().what());
+  Rendered r{Image(simulator->width(), simulator->height()), {}};
+  EXPECT_EQ(simulator->render(stage_um, {}, frame, r.image.view()), sim::RenderStatus::ok);
+  r.truth.assign(simulator->truth().begin(), simulator->truth().end());
+  return r;
+}
+
+// Largest distance from each true centre to its detection; every truth must be found and every
+// detection must be a truth (no false positives).
+double worst_error(std::span<const Feature> found, std::span<const sim::FeatureTruth> truth) {
+  EXPECT_EQ(found.size(), truth.size());
+  double worst = 0.0;
+  for (const auto& t : truth) {
+    double best = 1e9;
+    for (const auto& f : found) best = std::min(best, norm(f.centre_px - t.centre_px));
+    EXPECT_LT(best, 1.0) << "missed the feature at " << t.centre_px.x << ", " << t.centre_px.y;
+    worst = std::max(worst, best);
+  }
+  return worst;
+}
+
+DetectorConfig with_method(Method m) {
+  DetectorConfig c;
+  c.method = m;
+  return c;
+}
+
+TEST(FeatureDetector, EdgeFitFindsEveryCompleteFeatureOfTheDefaultSceneToAFewHundredths) {
+  const Rendered r = render(sim::SceneConfig{});
+  ASSERT_EQ(r.truth.size(), 16u);
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.04);
+  for (const auto& f : ws.features()) {
+    EXPECT_NEAR(f.width_px, 220.0 / 3.08, 0.1);
+    EXPECT_NEAR(f.height_px, 80.0 / 3.08, 0.1);
+    EXPECT_NEAR(f.orientation_deg, 0.0, 0.1);
+    EXPECT_LT(f.quality_px, 0.1);
+  }
+}
+
+TEST(FeatureDetector, EdgeFitStaysAccurateOverRandomSubpixelPositions) {
+  const std::uint64_t seed = 4242;
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  Xoshiro256pp rng(seed);
+  auto simulator = sim::CameraSimulator::create(sim::SceneConfig{});
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  double sum_sq = 0.0;
+  int n = 0;
+  for (int p = 0; p < 20; ++p) {
+    const Vec2 stage{rng.uniform(0, 240), rng.uniform(0, 115)};
+    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(p), image.view()),
+              sim::RenderStatus::ok);
+    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    for (const auto& t : simulator->truth()) {
+      for (const auto& f : ws.features()) {
+        const double d = norm(f.centre_px - t.centre_px);
+        if (d > 1.0) continue;
+        sum_sq += d * d;
+        ++n;
+        EXPECT_LT(d, 0.1) << "stage " << stage.x << ", " << stage.y;
+      }
+    }
+    for (const auto& f : ws.features()) EXPECT_FALSE(f.box.x == 0 || f.box.y == 0);
+  }
+  ASSERT_GT(n, 150);
+  EXPECT_LT(std::sqrt(sum_sq / n), 0.02);
+}
+
+TEST(FeatureDetector, PaperMethodFindsEveryFeatureToItsPixelAccurateBox) {
+  const Rendered r = render(sim::SceneConfig{}, {31.0, 7.0});
+  const DetectorConfig config = with_method(Method::paper);
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.6);
+  EXPECT_EQ(ws.edge_points().size(), 4 * r.truth.size());
+}
+
+TEST(FeatureDetector, AllocatesNothingAfterTheFirstFrame) {
+  auto simulator = sim::CameraSimulator::create(sim::SceneConfig{});
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  for (Method m : {Method::edge_fit, Method::paper}) {
+    const DetectorConfig config = with_method(m);
+    DetectorWorkspace ws(config, image.width(), image.height());
+    (void)simulator->render({}, {}, 0, image.view());
+    (void)detect(image.view(), config, ws);
+    for (int frame = 1; frame < 5; ++frame) {
+      (void)simulator->render({3.0 * frame, 1.0 * frame}, {}, static_cast<std::uint64_t>(frame),
+                              image.view());
+      testing::AllocationCounter counter;
+      const DetectStatus status = detect(image.view(), config, ws);
+      EXPECT_EQ(counter.count(), 0u);
+      EXPECT_EQ(status, DetectStatus::ok);
+      EXPECT_GE(ws.features().size(), 12u);
+    }
+  }
+}
+
+TEST(FeatureDetector, WorksInPlaceOnAStridedSubViewOfALargerBuffer) {
+  const Rendered r = render(sim::SceneConfig{}, {12.0, 3.0});
+  const int pad = 13;
+  const int stride = r.image.width() + 2 * pad + 7;
+  std::vector<std::uint8_t> buffer(
+      static_cast<std::size_t>(stride) * static_cast<std::size_t>(r.image.height() + 2 * pad), 255);
+  const GrayView big(buffer.data(), stride, r.image.height() + 2 * pad, stride);
+  const GrayView sub = big.sub(pad, pad, r.image.width(), r.image.height());
+  for (int y = 0; y < sub.height(); ++y)
+    for (int x = 0; x < sub.width(); ++x) sub(x, y) = r.image.view()(x, y);
+  const DetectorConfig config;
+  DetectorWorkspace ws_plain(config, r.image.width(), r.image.height());
+  DetectorWorkspace ws_sub(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws_plain), DetectStatus::ok);
+  ASSERT_EQ(detect(sub, config, ws_sub), DetectStatus::ok);
+  ASSERT_EQ(ws_plain.features().size(), ws_sub.features().size());
+  for (std::size_t i = 0; i < ws_plain.features().size(); ++i) {
+    EXPECT_EQ(ws_plain.features()[i].centre_px, ws_sub.features()[i].centre_px);
+  }
+}
+
+TEST(FeatureDetector, FindsDarkFeaturesOnABrightSubstrateByConfigOrAutomatically) {
+  sim::SceneConfig scene;
+  scene.pattern.background_grey = 200.0;
+  scene.pattern.feature_grey = 40.0;
+  const Rendered r = render(scene, {50.0, 20.0});
+  DetectorConfig config;  // automatic
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_EQ(ws.polarity_used(), Polarity::dark);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.04);
+  config.polarity = Polarity::dark;
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_EQ(ws.features().size(), r.truth.size());
+  config.polarity = Polarity::bright;  // the substrate is one blob touching the border
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+}
+
+TEST(FeatureDetector, ReportsNoFeatureThatTheImageBorderCuts) {
+  // Half a pitch off: the outer columns and rows of features are cut by the border.
+  const Rendered r = render(sim::SceneConfig{}, {120.0, 57.5});
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_GT(ws.rejected_incomplete(), 0);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.04);
+}
+
+TEST(FeatureDetector, FindsSquaresInAVgaFrame) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.pattern.feature_width_um = 90.0;
+  scene.pattern.feature_height_um = 90.0;
+  scene.pattern.pitch_x_um = 120.0;
+  scene.pattern.pitch_y_um = 120.0;
+  const Rendered r = render(scene, {10.0, 20.0});
+  ASSERT_GT(r.truth.size(), 150u);
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, 640, 480);
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.05);
+}
+
+TEST(FeatureDetector, HandlesRotationUpToFiveDegrees) {
+  for (double rotation : {-5.0, 5.0}) {
+    sim::SceneConfig scene;
+    scene.camera.rotation_deg = rotation;
+    const Rendered r = render(scene, {40.0, 30.0});
+    const DetectorConfig config;
+    DetectorWorkspace ws(config, r.image.width(), r.image.height());
+    ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+    EXPECT_LT(worst_error(ws.features(), r.truth), 0.05) << "rotation " << rotation;
+    for (const auto& f : ws.features()) EXPECT_NEAR(f.orientation_deg, rotation, 0.2);
+  }
+}
+
+TEST(FeatureDetector, RejectsDustAndMergedFeatures) {
+  Rendered r = render(sim::SceneConfig{});
+  const GrayView v = r.image.view();
+  // Dust: a 3 × 3 bright speck on the substrate between two rows.
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 3; ++x) v(300 + x, 34 + y) = 220;
+  // A bridge merges the first two features of the top row.
+  const Vec2 a = r.truth[0].centre_px, b = r.truth[1].centre_px;
+  for (int x = static_cast<int>(a.x); x <= static_cast<int>(b.x); ++x)
+    for (int y = -2; y <= 2; ++y) v(x, static_cast<int>(a.y) + y) = 200;
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, v.width(), v.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_EQ(ws.features().size(), r.truth.size() - 2);
+  for (const auto& f : ws.features()) {
+    EXPECT_GT(norm(f.centre_px - a), 5.0);
+    EXPECT_GT(norm(f.centre_px - b), 5.0);
+  }
+  EXPECT_GE(ws.rejected_size(), 1);
+}
+
+TEST(FeatureDetector, RefusesEmptyAndOnePixelImages) {
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, 16, 16);
+  std::uint8_t pixel = 100;
+  EXPECT_EQ(detect(ConstGrayView{}, config, ws), DetectStatus::image_too_small);
+  EXPECT_EQ(detect(ConstGrayView(&pixel, 1, 1), config, ws), DetectStatus::image_too_small);
+  const Image big(17, 16);
+  EXPECT_EQ(detect(big.view(), config, ws), DetectStatus::image_too_large);
+}
+
+TEST(FeatureDetector, GivesAnEmptyListForUniformNoiseOnlyAndSaturatedImages) {
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, 64, 48);
+  for (int level : {0, 128, 255}) {
+    const Image uniform(64, 48, static_cast<std::uint8_t>(level));
+    EXPECT_EQ(detect(uniform.view(), config, ws), DetectStatus::ok);
+    EXPECT_TRUE(ws.features().empty()) << "level " << level;
+  }
+  Image noise(64, 48);
+  Xoshiro256pp rng(7);
+  NormalSampler normal;
+  for (auto& p : noise.pixels())
+    p = static_cast<std::uint8_t>(std::clamp(100.0 + 3.0 * normal(rng), 0.0, 255.0));
+  EXPECT_EQ(detect(noise.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+}
+
+TEST(FeatureDetector, StillFindsFeaturesWhoseGreyIsClippedAt255) {
+  sim::SceneConfig scene;
+  scene.pattern.feature_grey = 300.0;  // over-exposed: the sensor clips at 255
+  const Rendered r = render(scene);
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_GT(ws.saturated_px(), 1000);
+  EXPECT_LT(worst_error(ws.features(), r.truth), 0.1);
+}
+
+TEST(FeatureDetector, ValidationNamesEveryBadField) {
+  DetectorConfig c;
+  c.edge_window_px = 0.0;
+  c.histogram_step = 0;
+  const Error e = validate(c);
+  ASSERT_EQ(e.messages().size(), 2u);
+  EXPECT_EQ(e.messages()[0], "detect: histogram_step = 0: must be in [1, 16]");
+  EXPECT_EQ(e.messages()[1], "detect: edge_window_px = 0: must be in [1, 8]");
+  EXPECT_TRUE(validate(DetectorConfig{}).empty());
+}
+
+}  // namespace
+}  // namespace kiloservo::detect
