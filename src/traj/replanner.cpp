@@ -25,6 +25,8 @@ const char* to_string(ReplanStatus status) noexcept {
       return "first feature not ahead";
     case ReplanStatus::kNotMonotonic:
       return "features not ordered along the travel";
+    case ReplanStatus::kTimesMismatch:
+      return "fewer crossing times than features";
     case ReplanStatus::kSolveFailed:
       return "solve failed";
   }
@@ -64,6 +66,23 @@ void Replanner::reset(double t_s, const State& state) noexcept {
 
 ReplanStatus Replanner::replan(double t_now_s, const State& now,
                                std::span<const double> features_um) noexcept {
+  return plan(t_now_s, now, features_um, nullptr);
+}
+
+ReplanStatus Replanner::replan(double t_now_s, const State& now,
+                               std::span<const double> features_um,
+                               std::span<const double> crossing_times_s) noexcept {
+  const std::size_t n = features_um.size() < config_.horizon ? features_um.size() : config_.horizon;
+  if (crossing_times_s.size() < n) {
+    ++rejected_;
+    last_status_ = ReplanStatus::kTimesMismatch;
+    return last_status_;
+  }
+  return plan(t_now_s, now, features_um, crossing_times_s.data());
+}
+
+ReplanStatus Replanner::plan(double t_now_s, const State& now, std::span<const double> features_um,
+                             const double* crossing_times_s) noexcept {
   auto reject = [this](ReplanStatus status) {
     ++rejected_;
     last_status_ = status;
@@ -81,8 +100,10 @@ ReplanStatus Replanner::replan(double t_now_s, const State& now,
   double t_previous = t_now_s;
   for (std::size_t k = 0; k < n; ++k) {
     const double x = features_um[k];
-    if (!std::isfinite(x)) return reject(ReplanStatus::kNonFinite);
-    const double t = t_now_s + (x - now.q) * inv_v;
+    const double t =
+        crossing_times_s != nullptr ? crossing_times_s[k] : t_now_s + (x - now.q) * inv_v;
+    if (!std::isfinite(x) || !std::isfinite(t)) return reject(ReplanStatus::kNonFinite);
+    if (k > 0 && !((x - features_um[k - 1]) * v > 0.0)) return reject(ReplanStatus::kNotMonotonic);
     if (k == 0 && !(t >= t_now_s + config_.min_lead_s && t > t_now_s)) {
       return reject(ReplanStatus::kFeatureBehind);
     }

@@ -121,3 +121,36 @@ TEST(Replanner, ReplanAndEvaluateAllocateNothing) {
 
 }  // namespace
 }  // namespace kiloservo::traj
+
+namespace kiloservo::traj {
+namespace {
+
+TEST(Replanner, ConstantVelocityTimingGivesTheStraightLine) {
+  auto planner = Replanner::create({5, 240.0, false, 1e-4});
+  ASSERT_TRUE(planner);
+  const double x[] = {230.0, 500.0, 710.0, 980.0, 1190.0};
+  ASSERT_EQ(planner->replan(0.0, {0.0, 240.0, 0.0}, x), ReplanStatus::kOk);
+  for (double t = 0.0; t < 4.9; t += 0.1) {
+    EXPECT_NEAR(planner->at(t).v, 240.0, 1e-9);
+    EXPECT_NEAR(planner->at(t).a, 0.0, 1e-9);
+  }
+}
+
+TEST(Replanner, FixedScheduleCrossesEachFeatureAtItsTime) {
+  auto planner = Replanner::create({4, 240.0, false, 1e-4});
+  ASSERT_TRUE(planner);
+  const double x[] = {230.0, 500.0, 710.0, 980.0};
+  const double t[] = {1.0, 2.0, 3.0, 4.0};
+  ASSERT_EQ(planner->replan(0.0, {0.0, 240.0, 0.0}, x, t), ReplanStatus::kOk);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(planner->at(t[k]).q, x[k], 1e-10);
+    EXPECT_NEAR(planner->at(t[k]).v, 240.0, 1e-10);
+  }
+  const double late[] = {1.0, 2.0, 2.0, 4.0};
+  EXPECT_EQ(planner->replan(0.0, {0.0, 240.0, 0.0}, x, late), ReplanStatus::kNotMonotonic);
+  EXPECT_EQ(planner->replan(0.0, {0.0, 240.0, 0.0}, x, std::span(t).first(2)),
+            ReplanStatus::kTimesMismatch);
+}
+
+}  // namespace
+}  // namespace kiloservo::traj

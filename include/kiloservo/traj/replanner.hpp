@@ -8,7 +8,9 @@
 // each of the next N features at the desired velocity, feature k at the time constant-velocity
 // motion from here would reach it: t_k = t_now + (x_k − q_now) / v_desired. Optionally the
 // acceleration at each feature is held at zero too (the paper's Figure 5 shows why that is not
-// the default).
+// the default). With that timing and a current state at v_desired with zero acceleration, the
+// plan is exactly the constant-velocity line: spacing errors shift the crossing times, not the
+// velocity. A fixed schedule (crossing times given) turns them into velocity ripple instead.
 //
 // Usage:  auto planner = Replanner::create(config).value();   // set-up: validates, may allocate
 //         planner.reset(t0, {q0, v0, 0.0});
@@ -44,7 +46,8 @@ enum class ReplanStatus : std::uint8_t {
   kNoFeatures,     // an empty list
   kNonFinite,      // a NaN or infinite state, time or feature position
   kFeatureBehind,  // the first feature is not ahead (in time) by min_lead_s
-  kNotMonotonic,   // the features are not strictly ordered along the direction of travel
+  kNotMonotonic,   // the features (or given times) are not strictly ordered along the travel
+  kTimesMismatch,  // fewer crossing times than features to plan through
   kSolveFailed,    // the polynomial could not be formed (does not happen for valid input)
 };
 
@@ -56,9 +59,14 @@ class Replanner {
 
   // Starts from a state with no features planned (a Taylor polynomial of the state).
   void reset(double t_s, const State& state) noexcept;
-  // Plans through the first min(horizon, size) of `features_um` (nearest first).
+  // Plans through the first min(horizon, size) of `features_um` (nearest first), crossing each
+  // at the time constant-velocity motion from `now` would reach it.
   ReplanStatus replan(double t_now_s, const State& now,
                       std::span<const double> features_um) noexcept;
+  // The same with the crossing times given (a fixed schedule, as in the paper's figures, where
+  // feature k is crossed at t = k s whatever its position): as many times as features used.
+  ReplanStatus replan(double t_now_s, const State& now, std::span<const double> features_um,
+                      std::span<const double> crossing_times_s) noexcept;
 
   [[nodiscard]] State at(double t_s) const noexcept { return trajectory_.at(t_s); }
   [[nodiscard]] const PolynomialTrajectory& trajectory() const noexcept { return trajectory_; }
@@ -69,6 +77,8 @@ class Replanner {
 
  private:
   explicit Replanner(const ReplannerConfig& config) noexcept : config_(config) {}
+  ReplanStatus plan(double t_now_s, const State& now, std::span<const double> features_um,
+                    const double* crossing_times_s) noexcept;
   ReplannerConfig config_;
   PolynomialTrajectory trajectory_;
   std::array<ViaPoint, kMaxConstraints> points_{};
