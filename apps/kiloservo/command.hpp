@@ -26,5 +26,6 @@ struct Command {
 Command add_config_command(CLI::App& parent);
 Command add_plan_command(CLI::App& parent);
 Command add_render_command(CLI::App& parent);
+Command add_detect_command(CLI::App& parent);
 
 }  // namespace kiloservo::apps

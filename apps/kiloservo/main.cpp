@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
       add_config_command(app),
       add_plan_command(app),
       add_render_command(app),
+      add_detect_command(app),
   };
   try {
     app.parse(argc, argv);

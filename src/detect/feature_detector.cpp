@@ -39,7 +39,7 @@ Error validate(const DetectorConfig& c) {
       errors.add(message);
     }
   };
-  check("histogram_step", c.histogram_step, 1, 16);
+  check("histogram_row_step", c.histogram_row_step, 1, 16);
   check("min_contrast_grey", c.min_contrast_grey, 0, 255);
   check("min_area_px", c.min_area_px, 1, 1e9);
   check("min_size_px", c.min_size_px, 1, 1e6);
@@ -103,12 +103,20 @@ struct LevelFit {
     sv += at * value;
   }
   [[nodiscard]] double mean() const noexcept { return v / n; }
-  // The level at `at`: linear when the samples span enough of the edge, else their mean.
-  [[nodiscard]] double at(double where) const noexcept {
-    const double var = ss / n - (s / n) * (s / n);
-    if (n < 8 || var < 4.0) return mean();
-    const double slope = (sv / n - (s / n) * (v / n)) / var;
-    return mean() + slope * (where - s / n);
+  // The level along the edge: linear when the samples span enough of it, else their mean.
+  struct Line {
+    double mean_s;
+    double mean_v;
+    double slope;
+    [[nodiscard]] double at(double where) const noexcept {
+      return mean_v + slope * (where - mean_s);
+    }
+  };
+  [[nodiscard]] Line line(bool linear) const noexcept {
+    const double ms = s / n;
+    const double var = ss / n - ms * ms;
+    if (!linear || n < 8 || var < 4.0) return {ms, mean(), 0.0};
+    return {ms, mean(), (sv / n - ms * mean()) / var};
   }
 };
 
@@ -156,7 +164,8 @@ class EdgeFitter {
       double* s = s_.data() + stride * static_cast<std::size_t>(e);
       double* t = t_.data() + stride * static_cast<std::size_t>(e);
       std::size_t n = 0;
-      for (int k = origin + length / 4; k <= origin + (3 * length) / 4; k += 2) {
+      const int step = std::max(length / 16, 1);
+      for (int k = origin + length / 4; k <= origin + (3 * length) / 4; k += step) {
         const double c = level_crossing(profile(image_, side.along_x, k), from, to, dir, level,
                                         global_.brighter);
         if (std::isnan(c)) continue;
@@ -172,7 +181,7 @@ class EdgeFitter {
   }
 
   // One refinement: area edge points along the straight length of each edge, robust lines.
-  bool refine(FeatureFit& fit) noexcept {
+  bool refine(FeatureFit& fit, int step) noexcept {
     const std::array<Vec2, 4> corners = corners_of(fit);  // TL, TR, BL, BR
     const double h = config_.edge_window_px;
     const double m = config_.corner_margin_px;
@@ -213,7 +222,7 @@ class EdgeFitter {
       double* lengths = lengths_.data() + stride * ue;
       double* outside = outside_.data() + stride * ue;
       double* half = substrate_.data() + stride * ue;
-      for (int k = s_lo; k <= s_hi && n < stride; ++k) {
+      for (int k = s_lo; k <= s_hi && n < stride; k += step) {
         const PixelLine line = profile(image_, side.along_x, k);
         const double t0 = fit.lines[ue].at(k);
         // Near the image border the window shrinks symmetrically: the blur tails it cuts off
@@ -229,8 +238,8 @@ class EdgeFitter {
         outside[n] = sum.outside_length;
         ++n;
         // Levels from the two pixels just beyond the window on each side.
-        const int ub = static_cast<int>(std::lround(t0 + away * (h + 1.0)));
-        const int uf = static_cast<int>(std::lround(t0 - away * (h + 1.0)));
+        const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
+        const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
         for (int j = 0; j < 2; ++j) {
           if (line.inside(ub + away * j)) substrate_fit[ue].add(k, line.at(ub + away * j));
           if (line.inside(uf - away * j)) feature_fit[ue].add(k, line.at(uf - away * j));
@@ -261,9 +270,13 @@ class EdgeFitter {
       const double* lengths = lengths_.data() + stride * ue;
       const double* outside = outside_.data() + stride * ue;
       const double* half = substrate_.data() + stride * ue;
+      const LevelFit::Line sub_line =
+          sub->n >= 1 ? sub->line(own_sub) : LevelFit::Line{0.0, global_.substrate, 0.0};
+      const LevelFit::Line fea_line =
+          fea->n >= 1 ? fea->line(own_fea) : LevelFit::Line{0.0, global_.feature, 0.0};
       for (std::size_t i = 0; i < n; ++i) {
-        double b = sub->n >= 1 ? (own_sub ? sub->at(s[i]) : sub->mean()) : global_.substrate;
-        double f = fea->n >= 1 ? (own_fea ? fea->at(s[i]) : fea->mean()) : global_.feature;
+        double b = sub_line.at(s[i]);
+        double f = fea_line.at(s[i]);
         if (std::abs(f - b) < 1.0) {
           b = global_.substrate;
           f = global_.feature;
@@ -379,9 +392,8 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
   if (image.width() > ws.labelling_.max_width() || image.height() > ws.labelling_.max_height()) {
     return DetectStatus::image_too_large;
   }
-  compute_histogram(image, config.histogram_step, ws.histogram_);
-  ws.saturated_px_ =
-      static_cast<int>(ws.histogram_[255]) * config.histogram_step * config.histogram_step;
+  compute_histogram(image, config.histogram_row_step, ws.histogram_);
+  ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step;
   ws.otsu_ = otsu_threshold(ws.histogram_);
   if (ws.otsu_.mean_above - ws.otsu_.mean_below < config.min_contrast_grey) return DetectStatus::ok;
 
@@ -427,7 +439,8 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
       }
     } else {
       FeatureFit fit;
-      if (!fitter.coarse(box, fit) || !fitter.refine(fit) || !fitter.refine(fit)) {
+      // A sparse pass re-centres the windows on the edges; the dense pass measures them.
+      if (!fitter.coarse(box, fit) || !fitter.refine(fit, 3) || !fitter.refine(fit, 1)) {
         ++ws.failed_fits_;
         continue;
       }

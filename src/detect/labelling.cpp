@@ -2,6 +2,12 @@
 #include "kiloservo/detect/labelling.hpp"
 
 #include <algorithm>
+#include <bit>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace kiloservo::detect {
 namespace {
@@ -17,19 +23,52 @@ std::int32_t find_root(std::int32_t* parent, std::int32_t i) noexcept {
   return root;
 }
 
-// Appends the foreground runs of one row; returns the new run count.
-template <bool kAbove>
-std::size_t row_runs(const std::uint8_t* row, int width, int y, int threshold, auto* runs,
+// The row's foreground as a bit set (bit x of word x / 64), 16 pixels per vector compare where
+// the target has SSE2, pixel by pixel elsewhere.
+void row_mask(const std::uint8_t* row, int width, int threshold, bool above,
+              std::uint64_t* bits) noexcept {
+  const int words = (width + 63) / 64;
+  std::memset(bits, 0, static_cast<std::size_t>(words) * sizeof(std::uint64_t));
+  int x = 0;
+#if defined(__SSE2__)
+  const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
+  const __m128i t = _mm_set1_epi8(static_cast<char>(threshold ^ 0x80));
+  for (; x + 16 <= width; x += 16) {
+    const __m128i v =
+        _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), bias);
+    auto m = static_cast<std::uint64_t>(_mm_movemask_epi8(_mm_cmpgt_epi8(v, t)));  // g > threshold
+    if (!above) m = ~m & 0xffffu;
+    bits[x >> 6] |= m << (x & 63);
+  }
+#endif
+  for (; x < width; ++x) {
+    const bool fg = above ? row[x] > threshold : row[x] <= threshold;
+    if (fg) bits[x >> 6] |= std::uint64_t{1} << (x & 63);
+  }
+}
+
+// Appends the runs of set bits; returns the new run count.
+std::size_t row_runs(const std::uint64_t* bits, int width, int y, auto* runs,
                      std::size_t count) noexcept {
   int x = 0;
-  const auto fg = [threshold](std::uint8_t g) { return kAbove ? g > threshold : g <= threshold; };
+  int x0 = 0;
+  bool inside = false;
   while (x < width) {
-    while (x < width && !fg(row[x])) ++x;
-    if (x == width) break;
-    const int x0 = x;
-    while (x < width && fg(row[x])) ++x;
-    runs[count++] = {x0, x - 1, y};
+    const int w = x >> 6;
+    std::uint64_t word = inside ? ~bits[w] : bits[w];
+    word &= ~std::uint64_t{0} << (x & 63);
+    if (word == 0) {
+      x = (w + 1) << 6;
+      continue;
+    }
+    const int next = (w << 6) + std::countr_zero(word);
+    if (next >= width) break;
+    if (inside) runs[count++] = {x0, next - 1, y};
+    x0 = next;
+    inside = !inside;
+    x = next;
   }
+  if (inside) runs[count++] = {x0, width - 1, y};
   return count;
 }
 
@@ -42,6 +81,7 @@ LabellingWorkspace::LabellingWorkspace(int max_width, int max_height, int max_bl
   runs_.resize(max_runs);
   parent_.resize(max_runs);
   label_.resize(max_runs);
+  bits_.resize(static_cast<std::size_t>(std::max(max_width, 0)) / 64 + 1);
   blobs_.resize(static_cast<std::size_t>(std::max(max_blobs, 0)));
 }
 
@@ -61,8 +101,8 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   std::size_t prev_end = 0;
   for (int y = 0; y < image.height(); ++y) {
     const std::size_t begin = count;
-    count = above ? row_runs<true>(image.row(y), image.width(), y, threshold, runs, count)
-                  : row_runs<false>(image.row(y), image.width(), y, threshold, runs, count);
+    row_mask(image.row(y), image.width(), threshold, above, ws.bits_.data());
+    count = row_runs(ws.bits_.data(), image.width(), y, runs, count);
     std::size_t j = prev_begin;
     for (std::size_t i = begin; i < count; ++i) {
       parent[i] = static_cast<std::int32_t>(i);

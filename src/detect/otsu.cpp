@@ -3,26 +3,20 @@
 
 namespace kiloservo::detect {
 
-void compute_histogram(ConstGrayView image, int step, Histogram& out) noexcept {
+void compute_histogram(ConstGrayView image, int row_step, Histogram& out) noexcept {
   // Four interleaved count tables break the store-to-load dependency of runs of equal pixels.
   std::array<std::array<std::uint32_t, 256>, 4> counts{};
-  if (step < 1) step = 1;
-  for (int y = 0; y < image.height(); y += step) {
+  if (row_step < 1) row_step = 1;
+  for (int y = 0; y < image.height(); y += row_step) {
     const std::uint8_t* row = image.row(y);
     int x = 0;
-    if (step == 1) {
-      for (; x + 4 <= image.width(); x += 4) {
-        ++counts[0][row[x]];
-        ++counts[1][row[x + 1]];
-        ++counts[2][row[x + 2]];
-        ++counts[3][row[x + 3]];
-      }
-      for (; x < image.width(); ++x) ++counts[0][row[x]];
-    } else {
-      int k = 0;
-      for (; x < image.width(); x += step, k = (k + 1) & 3)
-        ++counts[static_cast<std::size_t>(k)][row[x]];
+    for (; x + 4 <= image.width(); x += 4) {
+      ++counts[0][row[x]];
+      ++counts[1][row[x + 1]];
+      ++counts[2][row[x + 2]];
+      ++counts[3][row[x + 3]];
     }
+    for (; x < image.width(); ++x) ++counts[0][row[x]];
   }
   for (std::size_t g = 0; g < 256; ++g) {
     out[g] = counts[0][g] + counts[1][g] + counts[2][g] + counts[3][g];

@@ -262,10 +262,10 @@ TEST(FeatureDetector, StillFindsFeaturesWhoseGreyIsClippedAt255) {
 TEST(FeatureDetector, ValidationNamesEveryBadField) {
   DetectorConfig c;
   c.edge_window_px = 0.0;
-  c.histogram_step = 0;
+  c.histogram_row_step = 0;
   const Error e = validate(c);
   ASSERT_EQ(e.messages().size(), 2u);
-  EXPECT_EQ(e.messages()[0], "detect: histogram_step = 0: must be in [1, 16]");
+  EXPECT_EQ(e.messages()[0], "detect: histogram_row_step = 0: must be in [1, 16]");
   EXPECT_EQ(e.messages()[1], "detect: edge_window_px = 0: must be in [1, 8]");
   EXPECT_TRUE(validate(DetectorConfig{}).empty());
 }

@@ -101,7 +101,7 @@ TEST(Otsu, GivesTheOnlyLevelOfAUniformImageWithNothingAbove) {
   EXPECT_DOUBLE_EQ(r.mean_above, r.mean_below);
 }
 
-TEST(Otsu, HistogramCountsEveryStepthPixelOfAStridedView) {
+TEST(Otsu, HistogramCountsEveryPixelOfEveryStepthRowOfAStridedView) {
   std::vector<std::uint8_t> buffer(10 * 6, 255);
   const GrayView view(buffer.data() + 1, 8, 5, 10);  // stride 10, a sub-view
   for (int y = 0; y < 5; ++y)
@@ -111,8 +111,8 @@ TEST(Otsu, HistogramCountsEveryStepthPixelOfAStridedView) {
   compute_histogram(view, 2, half);
   EXPECT_EQ(full[255], 0u);  // nothing outside the view counted
   EXPECT_EQ(full[3], 5u);
-  EXPECT_EQ(half[2], 3u);  // rows 0, 2, 4; columns 0, 2, 4, 6
-  EXPECT_EQ(half[3], 0u);
+  EXPECT_EQ(half[2], 3u);  // rows 0, 2, 4
+  EXPECT_EQ(half[3], 3u);
 }
 
 }  // namespace

@@ -36,7 +36,9 @@ enum class Method { paper, edge_fit };
 struct DetectorConfig {
   Method method = Method::edge_fit;
   Polarity polarity = Polarity::automatic;  // automatic: bright, and dark if bright finds none
-  int histogram_step = 2;         // the Otsu histogram samples every n-th pixel of every n-th row
+  // The Otsu histogram samples every n-th row: features at least min_size_px tall are always
+  // sampled, and the threshold of a two-level image needs far fewer pixels than a frame holds.
+  int histogram_row_step = 4;
   double min_contrast_grey = 20;  // Otsu's two class means closer than this: no features
   // Gates on the thresholded blobs (features touching the border are always rejected).
   int min_area_px = 16;

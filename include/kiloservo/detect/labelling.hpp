@@ -72,6 +72,7 @@ class LabellingWorkspace {
   std::vector<Run> runs_;
   std::vector<std::int32_t> parent_;  // union-find over the runs
   std::vector<std::int32_t> label_;   // each run's blob index (-1: dropped)
+  std::vector<std::uint64_t> bits_;   // one row's foreground mask
   std::vector<Blob> blobs_;
   std::size_t blob_count_ = 0;
   std::size_t dropped_ = 0;

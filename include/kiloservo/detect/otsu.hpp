@@ -19,8 +19,9 @@ namespace kiloservo::detect {
 
 using Histogram = std::array<std::uint32_t, 256>;
 
-// Counts every `step`-th pixel of every `step`-th row (step >= 1; 1 = every pixel).
-void compute_histogram(ConstGrayView image, int step, Histogram& out) noexcept;
+// Counts every pixel of every `row_step`-th row (row_step >= 1; 1 = every pixel). Rows, not a
+// sparse grid, because whole rows are read at memory speed.
+void compute_histogram(ConstGrayView image, int row_step, Histogram& out) noexcept;
 
 struct OtsuResult {
   int threshold = 0;        // foreground is g > threshold

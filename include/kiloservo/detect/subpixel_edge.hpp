@@ -55,22 +55,41 @@ struct WindowSum {
   double outside_length = 0.0;
 };
 
+// floor() for the moderate coordinates of an image, without a library call.
+constexpr int floor_int(double v) noexcept {
+  const int i = static_cast<int>(v);
+  return v < i ? i - 1 : i;
+}
+
 inline WindowSum window_sum(const PixelLine& line, double lo, double hi) noexcept {
   WindowSum sum;
-  const int u0 = static_cast<int>(std::floor(lo + 0.5));
-  const int u1 = static_cast<int>(std::ceil(hi - 0.5));
-  for (int u = u0; u <= u1; ++u) {
-    const double a = std::fmax(lo, u - 0.5);
-    const double b = std::fmin(hi, u + 0.5);
-    const double w = b - a;
-    if (w <= 0.0) continue;
+  // Pixel u covers [u - ½, u + ½]: the first and last pixels are partial, the rest whole.
+  const int u0 = floor_int(lo + 0.5);
+  const int u1 = floor_int(hi + 0.5);
+  const auto add = [&](int u, double w) {
+    if (w <= 0.0) return;
     if (line.inside(u)) {
       sum.inside += w * line.at(u);
       sum.inside_length += w;
     } else {
       sum.outside_length += w;
     }
+  };
+  if (u0 == u1) {
+    add(u0, hi - lo);
+    return sum;
   }
+  add(u0, u0 + 0.5 - lo);
+  if (u0 + 1 >= line.first && u1 - 1 <= line.last) {
+    double whole = 0.0;
+    const std::uint8_t* p = line.origin + (u0 + 1) * line.step;
+    for (int u = u0 + 1; u < u1; ++u, p += line.step) whole += *p;
+    sum.inside += whole;
+    sum.inside_length += u1 - u0 - 1;
+  } else {
+    for (int u = u0 + 1; u < u1; ++u) add(u, 1.0);
+  }
+  add(u1, hi - (u1 - 0.5));
   return sum;
 }
 

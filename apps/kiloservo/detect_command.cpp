@@ -1,0 +1,114 @@
+// SPDX-License-Identifier: MIT
+// kiloservo detect IMAGE... [--method paper|edge-fit] [--format csv|json] [--overlay OUT.png]
+//                           [--repeat N]
+#include <algorithm>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "command.hpp"
+#include "kiloservo/detect/detection_format.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
+#include "kiloservo/detect/overlay.hpp"
+#include "kiloservo/io/image_file.hpp"
+
+namespace kiloservo::apps {
+namespace {
+
+struct DetectOptions {
+  std::vector<std::string> images;
+  std::string method = "edge-fit";
+  std::string format = "csv";
+  std::string polarity = "auto";
+  std::string overlay;
+  int repeat = 1;
+};
+
+int run_detect(const DetectOptions& o) {
+  Error errors;
+  if (o.repeat < 1) {
+    errors.add("--repeat " + std::to_string(o.repeat) + ": must be at least 1");
+  }
+  if (!o.overlay.empty() && o.images.size() != 1) {
+    errors.add("--overlay " + o.overlay + ": needs exactly one image, got " +
+               std::to_string(o.images.size()));
+  }
+  detect::DetectorConfig config;
+  config.method = o.method == "paper" ? detect::Method::paper : detect::Method::edge_fit;
+  config.polarity = o.polarity == "bright" ? detect::Polarity::bright
+                    : o.polarity == "dark" ? detect::Polarity::dark
+                                           : detect::Polarity::automatic;
+  // Every image is read and checked before any is processed: one bad file, one clear message.
+  std::vector<Image> images;
+  for (const auto& path : o.images) {
+    auto image = io::read_image(path);
+    if (!image) {
+      errors.merge(image.error());
+      continue;
+    }
+    if (image->width() < 3 || image->height() < 3) {
+      errors.add(path + ": " + std::to_string(image->width()) + " x " +
+                 std::to_string(image->height()) + " px: must be at least 3 x 3 px");
+      continue;
+    }
+    images.push_back(std::move(*image));
+  }
+  if (!errors.empty()) return report("detect", errors);
+
+  int max_w = 0;
+  int max_h = 0;
+  for (const auto& image : images) {
+    max_w = std::max(max_w, image.width());
+    max_h = std::max(max_h, image.height());
+  }
+  detect::DetectorWorkspace workspace(config, max_w, max_h);
+  std::vector<detect::ImageDetections> results;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    detect::DetectStatus status = detect::DetectStatus::ok;
+    for (int r = 0; r < o.repeat; ++r) status = detect::detect(images[i].view(), config, workspace);
+    if (status != detect::DetectStatus::ok) {
+      std::cerr << "kiloservo detect: " << o.images[i] << ": " << detect::to_string(status) << '\n';
+    }
+    results.push_back({o.images[i],
+                       status,
+                       workspace.threshold(),
+                       workspace.polarity_used(),
+                       {workspace.features().begin(), workspace.features().end()}});
+    if (!o.overlay.empty()) {
+      const Image overlay =
+          detect::draw_overlay(images[i].view(), workspace.threshold(), workspace.polarity_used(),
+                               workspace.features(), workspace.edge_points());
+      if (auto written = io::write_image(o.overlay, overlay.view()); !written) {
+        return report("detect", written.error());
+      }
+    }
+  }
+  std::cout << (o.format == "json" ? detect::detections_json(results, config.method)
+                                   : detect::detections_csv(results));
+  return 0;
+}
+
+}  // namespace
+
+Command add_detect_command(CLI::App& parent) {
+  auto* app = parent.add_subcommand(
+      "detect", "sub-pixel centres of the complete features in each image (PGM or PNG)");
+  auto o = std::make_shared<DetectOptions>();
+  app->add_option("images", o->images, "images, PGM or PNG")->required();
+  app->add_option("--method", o->method, "paper (section 3.2 as written) or edge-fit")
+      ->check(CLI::IsMember({"paper", "edge-fit"}))
+      ->capture_default_str();
+  app->add_option("--format", o->format, "csv or json")
+      ->check(CLI::IsMember({"csv", "json"}))
+      ->capture_default_str();
+  app->add_option("--polarity", o->polarity, "bright, dark or auto")
+      ->check(CLI::IsMember({"bright", "dark", "auto"}))
+      ->capture_default_str();
+  app->add_option("--overlay", o->overlay,
+                  "write a picture of the thresholded image, boxes, edge points and centres");
+  app->add_option("--repeat", o->repeat, "process each image N times (for timing)")
+      ->capture_default_str();
+  return {app, [o] { return run_detect(*o); }};
+}
+
+}  // namespace kiloservo::apps
