@@ -206,7 +206,7 @@ std::vector<Detection> run_opencv(ConstGrayView image, bool dark, void*) {
 #endif
 
 struct Row {
-  double rms = 0, max = 0, three_sigma = 0, found = 0, found_all = 0;
+  double rms = 0, rms_x = 0, rms_y = 0, max = 0, three_sigma = 0, found = 0, found_all = 0;
   long fp = 0, expected = 0, truth = 0;
 };
 
@@ -233,7 +233,7 @@ Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
   const bool dark = scene.config.pattern.feature_grey < scene.config.pattern.background_grey;
   Row row;
   Xoshiro256pp rng(seed);
-  double sum_sq = 0;
+  double sum_sq = 0, sum_sq_x = 0, sum_sq_y = 0;
   long matched = 0, matched_expected = 0;
   for (int p = 0; p < positions; ++p) {
     const Vec2 stage{rng.uniform(0, scene.config.pattern.pitch_x_um),
@@ -259,11 +259,16 @@ Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
       ++matched;
       matched_expected += expected ? 1 : 0;
       sum_sq += best * best;
+      const Vec2 d = found[best_i].centre - t.centre_px;
+      sum_sq_x += d.x * d.x;
+      sum_sq_y += d.y * d.y;
       row.max = std::max(row.max, best);
     }
     for (char u : used) row.fp += u ? 0 : 1;
   }
   row.rms = matched > 0 ? std::sqrt(sum_sq / static_cast<double>(matched)) : NAN;
+  row.rms_x = matched > 0 ? std::sqrt(sum_sq_x / static_cast<double>(matched)) : NAN;
+  row.rms_y = matched > 0 ? std::sqrt(sum_sq_y / static_cast<double>(matched)) : NAN;
   row.found = row.expected > 0
                   ? static_cast<double>(matched_expected) / static_cast<double>(row.expected)
                   : NAN;
@@ -318,9 +323,9 @@ int main(int argc, char** argv) {
       "%llu\n\n",
       positions, static_cast<unsigned long long>(seed));
   std::printf(
-      "| scene | method | RMS px | max px | 3σ px | found | found (all) | FP | CRLB px | RMS/CRLB "
-      "|\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+      "| scene | method | RMS px | RMS x | RMS y | max px | 3σ px | found | found (all) | FP | "
+      "CRLB px | RMS/CRLB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& scene : scenes()) {
     const double bound = crlb_centre_rms(scene.config);
     detect::DetectorWorkspace workspace(detect::DetectorConfig{}, scene.config.camera.width_px,
@@ -341,9 +346,11 @@ int main(int argc, char** argv) {
     for (const auto& e : entries) {
       const Row r = evaluate(scene, e.detector, e.state,
                              std::max(positions / scene.positions_divisor, 10), seed);
-      std::printf("| %s | %s | %.4f | %.4f | %.4f | %.1f %% | %.1f %% | %ld | %.4f | %.1f |\n",
-                  scene.name.c_str(), e.name, r.rms, r.max, r.three_sigma, 100 * r.found,
-                  100 * r.found_all, r.fp, bound, r.rms / bound);
+      std::printf(
+          "| %s | %s | %.4f | %.4f | %.4f | %.4f | %.4f | %.1f %% | %.1f %% | %ld | %.4f | %.1f "
+          "|\n",
+          scene.name.c_str(), e.name, r.rms, r.rms_x, r.rms_y, r.max, r.three_sigma, 100 * r.found,
+          100 * r.found_all, r.fp, bound, r.rms / bound);
       std::fflush(stdout);
     }
   }

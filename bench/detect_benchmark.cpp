@@ -39,6 +39,7 @@ void run_detector(benchmark::State& state, detect::Method method) {
   detect::DetectorConfig config;
   config.method = method;
   config.polarity = detect::Polarity::bright;
+  config.max_features = 8192;
   detect::DetectorWorkspace workspace(config, image.width(), image.height());
   (void)detect::detect(image.view(), config, workspace);
   for (auto _ : state) {
