@@ -10,7 +10,8 @@
 namespace kiloservo::apps {
 
 Command add_config_command(CLI::App& parent) {
-  auto* app = parent.add_subcommand("config", "print the complete configuration (defaults or --config F)");
+  auto* app =
+      parent.add_subcommand("config", "print the complete configuration (defaults or --config F)");
   auto path = std::make_shared<std::string>();
   app->add_option("--config", *path, "TOML file applied over the embedded default");
   return {app, [path] {

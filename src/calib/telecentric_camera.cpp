@@ -18,15 +18,20 @@ Expected<TelecentricCamera> TelecentricCamera::create(const CameraParams& p) {
   auto check = [&](bool ok, const std::string& name, double value, const std::string& rule) {
     if (!ok) errors.add("camera model: " + name + " = " + io::format_number(value) + ": " + rule);
   };
-  check(std::isfinite(p.um_per_px_x) && p.um_per_px_x > 0, "um_per_px_x", p.um_per_px_x, "must be > 0");
-  check(std::isfinite(p.um_per_px_y) && p.um_per_px_y > 0, "um_per_px_y", p.um_per_px_y, "must be > 0");
-  check(std::isfinite(p.rotation_deg) && std::abs(p.rotation_deg) <= 180, "rotation_deg", p.rotation_deg,
-        "must be in [-180, 180]");
-  check(std::isfinite(p.skew_deg) && std::abs(p.skew_deg) <= 10, "skew_deg", p.skew_deg, "must be in [-10, 10]");
+  check(std::isfinite(p.um_per_px_x) && p.um_per_px_x > 0, "um_per_px_x", p.um_per_px_x,
+        "must be > 0");
+  check(std::isfinite(p.um_per_px_y) && p.um_per_px_y > 0, "um_per_px_y", p.um_per_px_y,
+        "must be > 0");
+  check(std::isfinite(p.rotation_deg) && std::abs(p.rotation_deg) <= 180, "rotation_deg",
+        p.rotation_deg, "must be in [-180, 180]");
+  check(std::isfinite(p.skew_deg) && std::abs(p.skew_deg) <= 10, "skew_deg", p.skew_deg,
+        "must be in [-10, 10]");
   // Beyond |k1| = 1/3 the distortion folds over inside the image and has no inverse.
   check(std::isfinite(p.k1) && std::abs(p.k1) <= 0.3, "k1", p.k1, "must be in [-0.3, 0.3]");
-  check(std::isfinite(p.principal_point_px.x), "principal_point_x", p.principal_point_px.x, "must be finite");
-  check(std::isfinite(p.principal_point_px.y), "principal_point_y", p.principal_point_px.y, "must be finite");
+  check(std::isfinite(p.principal_point_px.x), "principal_point_x", p.principal_point_px.x,
+        "must be finite");
+  check(std::isfinite(p.principal_point_px.y), "principal_point_y", p.principal_point_px.y,
+        "must be finite");
   check(std::isfinite(p.distortion_radius_px) && p.distortion_radius_px > 0, "distortion radius",
         p.distortion_radius_px, "must be > 0");
   if (!errors.empty()) return errors;
@@ -72,7 +77,10 @@ Vec2 TelecentricCamera::undistort(Vec2 u) const noexcept {
   double rho = k > 0.0 ? rho_d / (1.0 + k * rho_d * rho_d) : rho_d;
   for (int i = 0; i < 60; ++i) {
     const double fr = f(rho);
-    if (fr <= 0.0) lo = rho; else hi = rho;
+    if (fr <= 0.0)
+      lo = rho;
+    else
+      hi = rho;
     const double df = 1.0 + 3.0 * k * rho * rho;
     double next = rho - fr / df;
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);

@@ -6,16 +6,10 @@
 
 namespace kiloservo {
 
-struct NormalSampler::Tables {
-  std::array<double, 128> k{};  // acceptance bound of each layer, scaled by 2^31
-  std::array<double, 128> w{};  // layer width, scaled by 2^-31
-  std::array<double, 128> f{};  // density at the layer's edge
-};
-
 namespace {
-constexpr double kTailStart = 3.442619855899;     // r: where the base layer's tail begins
+constexpr double kTailStart = 3.442619855899;       // r: where the base layer's tail begins
 constexpr double kLayerArea = 9.91256303526217e-3;  // v: area of each layer
-constexpr double kScale = 2147483648.0;            // 2^31
+constexpr double kScale = 2147483648.0;             // 2^31
 
 NormalSampler::Tables build_tables() {
   NormalSampler::Tables t;
@@ -35,6 +29,7 @@ NormalSampler::Tables build_tables() {
     t.f[static_cast<std::size_t>(i)] = std::exp(-0.5 * dn * dn);
     t.w[static_cast<std::size_t>(i)] = dn / kScale;
   }
+  for (std::size_t i = 0; i < 128; ++i) t.k_int[i] = static_cast<std::uint32_t>(t.k[i]);
   return t;
 }
 }  // namespace
@@ -44,12 +39,9 @@ const NormalSampler::Tables& NormalSampler::tables() noexcept {
   return t;
 }
 
-double NormalSampler::operator()(Xoshiro256pp& rng) const noexcept {
-  const Tables& t = tables();
+double NormalSampler::edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept {
+  const Tables& t = *t_;
   for (;;) {
-    const std::uint64_t bits = rng();
-    const std::size_t layer = bits & 127U;
-    const auto hz = static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32));
     const double x = static_cast<double>(hz) * t.w[layer];
     if (std::abs(static_cast<double>(hz)) < t.k[layer]) return x;  // inside the layer: accept
     if (layer == 0) {  // the tail beyond r, by Marsaglia's exponential method
@@ -64,6 +56,9 @@ double NormalSampler::operator()(Xoshiro256pp& rng) const noexcept {
     if (t.f[layer] + rng.uniform() * (t.f[layer - 1] - t.f[layer]) < std::exp(-0.5 * x * x)) {
       return x;  // in the wedge, under the density
     }
+    const std::uint64_t bits = rng();
+    layer = bits & 127U;
+    hz = static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32));
   }
 }
 

@@ -1,12 +1,12 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/io/config_schema.hpp"
 
+#include <toml++/toml.h>
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <functional>
 #include <map>
-#include <toml++/toml.h>
 
 namespace kiloservo::io {
 
@@ -107,8 +107,8 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
   try {
     root = toml::parse(toml_text, source);
   } catch (const toml::parse_error& e) {
-    return Error(src + ":" + std::to_string(e.source().begin.line) + ": not valid TOML: " +
-                 std::string(e.description()));
+    return Error(src + ":" + std::to_string(e.source().begin.line) +
+                 ": not valid TOML: " + std::string(e.description()));
   }
 
   std::vector<std::pair<std::int64_t, std::string>> found;  // (line, message), sorted at the end
@@ -123,15 +123,16 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
   std::function<void(const toml::table&, const std::string&)> walk =
       [&](const toml::table& table, const std::string& prefix) {
         for (auto&& [k, node] : table) {
-          const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+          const std::string key =
+              prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
           const std::string where = src + ":" + std::to_string(node.source().begin.line) + ": ";
           errors.line = static_cast<std::int64_t>(node.source().begin.line);
           const Field* field = find(key);
           if (field == nullptr) {
             if (const toml::table* sub = node.as_table()) {
-              const bool is_section = std::any_of(fields_.begin(), fields_.end(), [&](const Field& f) {
-                return f.key.starts_with(key + ".");
-              });
+              const bool is_section =
+                  std::any_of(fields_.begin(), fields_.end(),
+                              [&](const Field& f) { return f.key.starts_with(key + "."); });
               if (is_section) {
                 walk(*sub, key);
                 continue;
@@ -161,13 +162,16 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
                 } else if constexpr (std::is_same_v<T, Choice>) {
                   auto v = node.value_exact<std::string>();
                   std::string list;
-                  for (const auto& c : target.choices) list += (list.empty() ? "" : ", ") + ("\"" + c + "\"");
-                  if (!v || std::find(target.choices.begin(), target.choices.end(), *v) == target.choices.end()) {
+                  for (const auto& c : target.choices)
+                    list += (list.empty() ? "" : ", ") + ("\"" + c + "\"");
+                  if (!v || std::find(target.choices.begin(), target.choices.end(), *v) ==
+                                target.choices.end()) {
                     return errors.add(where + shown + ": must be one of " + list);
                   }
                   assignments.emplace_back([f = target.field, s = *v] { *f = s; });
                 } else {
-                  const bool integral = std::is_same_v<T, int*> || std::is_same_v<T, std::uint64_t*>;
+                  const bool integral =
+                      std::is_same_v<T, int*> || std::is_same_v<T, std::uint64_t*>;
                   double value = 0.0;
                   if (auto i = node.value_exact<std::int64_t>()) {
                     value = static_cast<double>(*i);
@@ -183,11 +187,13 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
                   if constexpr (std::is_same_v<T, double*>) {
                     assignments.emplace_back([target, value] { *target = value; });
                   } else if constexpr (std::is_same_v<T, int*>) {
-                    assignments.emplace_back([target, value] { *target = static_cast<int>(value); });
+                    assignments.emplace_back(
+                        [target, value] { *target = static_cast<int>(value); });
                   } else if constexpr (std::is_same_v<T, std::uint64_t*>) {
                     const auto i = *node.value_exact<std::int64_t>();
                     if (i < 0) return errors.add(where + shown + ": must be >= 0");
-                    assignments.emplace_back([target, i] { *target = static_cast<std::uint64_t>(i); });
+                    assignments.emplace_back(
+                        [target, i] { *target = static_cast<std::uint64_t>(i); });
                   } else {
                     assignments.emplace_back([f = target.field, value] { *f = value; });
                   }
@@ -199,7 +205,8 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
   walk(root, "");
   if (!found.empty()) {
     // toml++ visits keys in sorted order; report in the file's order.
-    std::stable_sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::stable_sort(found.begin(), found.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
     Error all;
     for (auto& [line, message] : found) all.add(std::move(message));
     return all;
@@ -227,11 +234,16 @@ std::string ConfigSchema::to_toml() const {
     std::visit(
         [&](auto target) {
           using T = decltype(target);
-          if constexpr (std::is_same_v<T, double*>) value = format_number(*target);
-          else if constexpr (std::is_same_v<T, int*>) value = std::to_string(*target);
-          else if constexpr (std::is_same_v<T, std::uint64_t*>) value = std::to_string(*target);
-          else if constexpr (std::is_same_v<T, bool*>) value = *target ? "true" : "false";
-          else if constexpr (std::is_same_v<T, Choice>) value = "\"" + *target.field + "\"";
+          if constexpr (std::is_same_v<T, double*>)
+            value = format_number(*target);
+          else if constexpr (std::is_same_v<T, int*>)
+            value = std::to_string(*target);
+          else if constexpr (std::is_same_v<T, std::uint64_t*>)
+            value = std::to_string(*target);
+          else if constexpr (std::is_same_v<T, bool*>)
+            value = *target ? "true" : "false";
+          else if constexpr (std::is_same_v<T, Choice>)
+            value = "\"" + *target.field + "\"";
           else {
             commented = !target.field->has_value();
             value = commented ? "0.0" : format_number(**target.field);

@@ -26,7 +26,8 @@ bool ends_with(std::string_view s, std::string_view suffix) {
 }  // namespace
 
 Expected<std::vector<std::uint8_t>> read_file_bytes(const std::string& path) {
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"),
+                                                       &std::fclose);
   if (!file) return Error(path + ": cannot open: " + std::strerror(errno));
   std::vector<std::uint8_t> bytes;
   constexpr std::size_t kMaxBytes = std::size_t{1} << 30;
@@ -34,7 +35,8 @@ Expected<std::vector<std::uint8_t>> read_file_bytes(const std::string& path) {
   for (;;) {
     const std::size_t n = std::fread(chunk, 1, sizeof chunk, file.get());
     bytes.insert(bytes.end(), chunk, chunk + n);
-    if (bytes.size() > kMaxBytes) return Error(path + ": larger than 1 GiB: not an input kiloservo reads");
+    if (bytes.size() > kMaxBytes)
+      return Error(path + ": larger than 1 GiB: not an input kiloservo reads");
     if (n < sizeof chunk) break;
   }
   if (std::ferror(file.get()) != 0) return Error(path + ": read error: " + std::strerror(errno));
@@ -45,8 +47,10 @@ Expected<Image> read_image(const std::string& path) {
   auto bytes = read_file_bytes(path);
   if (!bytes) return bytes.error();
   const auto& b = *bytes;
-  if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '7') return decode_pgm(b, path);  // any Netpbm
-  if (b.size() >= 4 && b[0] == 0x89 && b[1] == 'P' && b[2] == 'N' && b[3] == 'G') return decode_png(b, path);
+  if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '7')
+    return decode_pgm(b, path);  // any Netpbm
+  if (b.size() >= 4 && b[0] == 0x89 && b[1] == 'P' && b[2] == 'N' && b[3] == 'G')
+    return decode_png(b, path);
   if (b.empty()) return Error(path + ": the file is empty: expected a PGM (P5) or PNG image");
   return Error(path + ": not an image kiloservo reads: expected a binary PGM (P5) or a PNG");
 }
@@ -60,7 +64,8 @@ Expected<void> write_image(const std::string& path, ConstGrayView image, std::st
   if (ends_with(path, ".png")) {
     auto bytes = encode_png(image);
     if (!bytes) return Error(path + ": " + bytes.error().what());
-    return write_file_atomically(path, {reinterpret_cast<const char*>(bytes->data()), bytes->size()});
+    return write_file_atomically(path,
+                                 {reinterpret_cast<const char*>(bytes->data()), bytes->size()});
   }
   return Error(path + ": unknown image type: the name must end in .pgm or .png");
 }

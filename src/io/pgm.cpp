@@ -8,7 +8,9 @@
 namespace kiloservo::io {
 namespace {
 
-bool is_space(std::uint8_t c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f'; }
+bool is_space(std::uint8_t c) {
+  return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f';
+}
 
 // Reads the next decimal header token after white space and comments; false when there is none.
 bool next_number(std::span<const std::uint8_t> bytes, std::size_t& pos, std::int64_t& value) {
@@ -54,7 +56,8 @@ Expected<Image> decode_pgm(std::span<const std::uint8_t> bytes, std::string_view
   }
   ++pos;
   if (maxval != 255) {
-    return Error(file + ": PGM maxval is " + std::to_string(maxval) + ": only 8-bit (255) is supported");
+    return Error(file + ": PGM maxval is " + std::to_string(maxval) +
+                 ": only 8-bit (255) is supported");
   }
   if (width <= 0 || height <= 0) {
     return Error(file + ": PGM size " + std::to_string(width) + " x " + std::to_string(height) +
@@ -93,7 +96,8 @@ std::vector<std::uint8_t> encode_pgm(ConstGrayView image, std::string_view comme
   }
   header += std::to_string(image.width()) + " " + std::to_string(image.height()) + "\n255\n";
   std::vector<std::uint8_t> out(header.begin(), header.end());
-  out.reserve(out.size() + static_cast<std::size_t>(image.width()) * static_cast<std::size_t>(image.height()));
+  out.reserve(out.size() +
+              static_cast<std::size_t>(image.width()) * static_cast<std::size_t>(image.height()));
   for (int y = 0; y < image.height(); ++y) {
     const std::uint8_t* row = image.row(y);
     out.insert(out.end(), row, row + image.width());

@@ -13,9 +13,7 @@ namespace {
 
 struct PngImage {
   png_image image{};
-  PngImage() {
-    image.version = PNG_IMAGE_VERSION;
-  }
+  PngImage() { image.version = PNG_IMAGE_VERSION; }
   ~PngImage() { png_image_free(&image); }
   PngImage(const PngImage&) = delete;
   PngImage& operator=(const PngImage&) = delete;
@@ -71,7 +69,8 @@ Expected<std::vector<std::uint8_t>> encode_png(ConstGrayView image) {
     return Error(std::string("PNG encoding failed: ") + png.image.message);
   }
   std::vector<std::uint8_t> out(size);
-  if (png_image_write_to_memory(&png.image, out.data(), &size, 0, image.data(), stride, nullptr) == 0) {
+  if (png_image_write_to_memory(&png.image, out.data(), &size, 0, image.data(), stride, nullptr) ==
+      0) {
     return Error(std::string("PNG encoding failed: ") + png.image.message);
   }
   out.resize(size);

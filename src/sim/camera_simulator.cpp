@@ -16,6 +16,8 @@ using detail::kTailSigmas;
 
 // Motion below this (px over the exposure) is no motion.
 constexpr double kStillPx = 1e-9;
+// The most Gauss–Legendre nodes over one exposure.
+constexpr int kMaxTimeNodes = 32;
 
 // The 8 outline points of a feature (corners and edge midpoints), relative to its centre.
 std::array<Vec2, 8> outline(Vec2 half) {
@@ -44,8 +46,9 @@ CameraSimulator::CameraSimulator(const SceneConfig& scene, const calib::Telecent
   const auto& cam = scene.camera;
   separable_ = cam.rotation_deg == 0.0 && cam.skew_deg == 0.0 && cam.k1 == 0.0;
   coverage_.assign(pixels, 0.0F);
-  profile_x_.assign(static_cast<std::size_t>(w), 0.0);
-  profile_y_.assign(static_cast<std::size_t>(h), 0.0);
+  profile_x_.assign(static_cast<std::size_t>(w), 0.0F);
+  profile_y_.assign(static_cast<std::size_t>(h), 0.0F);
+  noise_.assign(static_cast<std::size_t>(w), 0.0F);
 
   // The product-space box (relative to the stage) that the image border encloses.
   view_min_um_ = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
@@ -81,9 +84,19 @@ CameraSimulator::CameraSimulator(const SceneConfig& scene, const calib::Telecent
     }
   }
   const double sigma = scene.optics.blur_sigma_px;
-  pixel_rule_ = sigma >= 0.4 ? detail::gauss_legendre(std::clamp(ceil_int(5.0 / sigma), 6, 16))
+  pixel_rule_ = sigma >= 0.4 ? detail::gauss_legendre(std::clamp(ceil_int(4.0 / sigma), 5, 12))
                              : detail::midpoint_rule(24);
-  time_rule_ = detail::gauss_legendre(24);
+  time_rules_.resize(kMaxTimeNodes + 1);
+  for (int n = 1; n <= kMaxTimeNodes; ++n)
+    time_rules_[static_cast<std::size_t>(n)] = detail::gauss_legendre(n);
+}
+
+const detail::QuadratureRule& CameraSimulator::time_rule(double travel_px) const noexcept {
+  // The blurred image changes on the scale of σ (at least a quarter pixel for sharp edges): a
+  // few nodes per σ of travel integrate the exposure to well below the float resolution.
+  const double scale = std::max(scene_.optics.blur_sigma_px, 0.25);
+  const int n = std::clamp(ceil_int(3.0 * travel_px / scale) + 2, 2, kMaxTimeNodes);
+  return time_rules_[static_cast<std::size_t>(n)];
 }
 
 RenderStatus CameraSimulator::render(Vec2 stage_um, Vec2 velocity_um_s, std::uint64_t frame_index,
@@ -144,22 +157,22 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
   if (x0 > x1 || y0 > y1) return;
 
   // 1-D coverage of [centre - half, centre + half] along one axis, moving by `m` over the exposure.
-  auto profile = [sigma](std::vector<double>& out, int from, int to, double centre, double hw,
+  auto profile = [sigma](std::vector<float>& out, int from, int to, double centre, double hw,
                          double m) {
     for (int u = from; u <= to; ++u) {
       const double ud = static_cast<double>(u);
       out[static_cast<std::size_t>(u)] =
-          detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
-          detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma);
+          static_cast<float>(detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
+                             detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma));
     }
   };
   auto accumulate = [&](double weight) {
+    const float* px = profile_x_.data();
     for (int y = y0; y <= y1; ++y) {
-      const double wy = weight * profile_y_[static_cast<std::size_t>(y)];
+      const auto wy = static_cast<float>(weight * profile_y_[static_cast<std::size_t>(y)]);
+      if (wy == 0.0F) continue;
       float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-      for (int x = x0; x <= x1; ++x) {
-        row[x] += static_cast<float>(wy * profile_x_[static_cast<std::size_t>(x)]);
-      }
+      for (int x = x0; x <= x1; ++x) row[x] += wy * px[x];
     }
   };
   if (std::abs(motion_px.x) < kStillPx || std::abs(motion_px.y) < kStillPx) {
@@ -170,11 +183,12 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
     return;
   }
   // Diagonal motion: the exposure by Gauss–Legendre quadrature, each node in closed form.
-  for (std::size_t n = 0; n < time_rule_.nodes.size(); ++n) {
-    const Vec2 at = centre_px + time_rule_.nodes[n] * motion_px;
+  const detail::QuadratureRule& rule = time_rule(norm(motion_px));
+  for (std::size_t n = 0; n < rule.nodes.size(); ++n) {
+    const Vec2 at = centre_px + rule.nodes[n] * motion_px;
     profile(profile_x_, x0, x1, at.x, half.x, 0.0);
     profile(profile_y_, y0, y1, at.y, half.y, 0.0);
-    accumulate(time_rule_.weights[n]);
+    accumulate(rule.weights[n]);
   }
 }
 
@@ -212,12 +226,14 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
   const double gy = std::hypot(a_inv.c, a_inv.d);
   const Vec2 motion_px{norm(motion_um) / gx, norm(motion_um) / gy};
   const bool moving = norm(motion_um) / std::max(gx, gy) >= kStillPx;
+  const detail::QuadratureRule& rule = time_rule(norm(motion_um) / std::min(gx, gy));
   const double settle =
       0.72 + kTailSigmas * sigma + 0.5 * std::max(motion_px.x, motion_px.y) + 0.05;
   // The blur is the image plane's; distortion stretches it by the local magnification normal
   // to each edge, |det J| / |J·tangent|, J the Jacobian of the distortion at the pixel.
   const calib::Mat2& a = camera_.product_to_image();
-  const Vec2 tangent_x = (1.0 / std::hypot(a.b, a.d)) * Vec2{a.b, a.d};  // x edges run along product y
+  const Vec2 tangent_x =
+      (1.0 / std::hypot(a.b, a.d)) * Vec2{a.b, a.d};  // x edges run along product y
   const Vec2 tangent_y = (1.0 / std::hypot(a.a, a.c)) * Vec2{a.a, a.c};
   const double k = camera_.params().k1 / std::pow(camera_.params().distortion_radius_px, 2);
   double sx = gx * sigma;
@@ -259,8 +275,8 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
           const Vec2 lq = a_inv * (camera_.undistort(p + Vec2{nodes[ix], nodes[iy]}) - c) - rel_um;
           double value = 0.0;
           if (moving) {
-            for (std::size_t t = 0; t < time_rule_.nodes.size(); ++t) {
-              value += time_rule_.weights[t] * blurred(lq + time_rule_.nodes[t] * motion_um);
+            for (std::size_t t = 0; t < rule.nodes.size(); ++t) {
+              value += rule.weights[t] * blurred(lq + rule.nodes[t] * motion_um);
             }
           } else {
             value = blurred(lq);
@@ -299,7 +315,8 @@ RenderStatus CameraSimulator::digitise(std::uint64_t frame_index, GrayView out) 
   const auto& sensor = scene_.sensor;
   const auto background = static_cast<float>(p.background_grey);
   const auto contrast = static_cast<float>(p.feature_grey - p.background_grey);
-  const double read2 = sensor.read_noise_grey * sensor.read_noise_grey;
+  const double read_sigma = sensor.read_noise_grey;
+  const double read2 = read_sigma * read_sigma;
   const double shot_gain = sensor.electrons_per_grey > 0.0 ? 1.0 / sensor.electrons_per_grey : 0.0;
   Xoshiro256pp rng(sensor.seed, frame_index);
   const NormalSampler normal;
@@ -309,13 +326,32 @@ RenderStatus CameraSimulator::digitise(std::uint64_t frame_index, GrayView out) 
     const float* cov = coverage_.data() + offset;
     const float* shade = shading_.empty() ? nullptr : shading_.data() + offset;
     std::uint8_t* dst = out.row(y);
+    // Two passes per row: the random numbers (a serial dependency chain), then the arithmetic,
+    // which the compiler vectorises.
+    float* noise = noise_.data();
+    if (read_sigma > 0.0 || shot_gain > 0.0) {
+      normal.fill(rng, noise, static_cast<std::size_t>(w));
+    } else {
+      std::fill(noise, noise + w, 0.0F);
+    }
+    const auto read_f = static_cast<float>(read_sigma);
+    const auto read2_f = static_cast<float>(read2);
+    const auto shot_f = static_cast<float>(shot_gain);
+    // Round half up and clamp to [0, 255] (converting a non-negative float truncates).
+    auto quantise = [](float v) {
+      return static_cast<std::uint8_t>(std::clamp(v + 0.5F, 0.0F, 255.0F));
+    };
+    if (shade == nullptr && shot_gain == 0.0) {  // the common case, kept branch-free to vectorise
+      for (int x = 0; x < w; ++x)
+        dst[x] = quantise(background + contrast * cov[x] + read_f * noise[x]);
+      continue;
+    }
     for (int x = 0; x < w; ++x) {
-      double grey = background + contrast * cov[x];
+      float grey = background + contrast * cov[x];
       if (shade != nullptr) grey *= shade[x];
-      double sigma2 = read2;
-      if (shot_gain > 0.0) sigma2 += std::max(grey, 0.0) * shot_gain;
-      if (sigma2 > 0.0) grey += std::sqrt(sigma2) * normal(rng);
-      dst[x] = static_cast<std::uint8_t>(std::clamp(std::floor(grey + 0.5), 0.0, 255.0));
+      const float sigma =
+          shot_gain > 0.0 ? std::sqrt(read2_f + std::max(grey, 0.0F) * shot_f) : read_f;
+      dst[x] = quantise(grey + sigma * noise[x]);
     }
   }
   return RenderStatus::ok;

@@ -24,7 +24,8 @@ class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("kiloservo_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("kiloservo_cli_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -32,8 +33,8 @@ class Cli : public ::testing::Test {
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
   Outcome run(const std::string& args) const {
-    const std::string cmd = std::string(KILOSERVO_BINARY_DIR) + "/kiloservo " + args + " >" + path("stdout") +
-                            " 2>" + path("stderr");
+    const std::string cmd = std::string(KILOSERVO_BINARY_DIR) + "/kiloservo " + args + " >" +
+                            path("stdout") + " 2>" + path("stderr");
     const int raw = std::system(cmd.c_str());
     Outcome r{WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(path("stdout")), slurp(path("stderr"))};
     fs::remove(path("stdout"));
@@ -47,7 +48,8 @@ class Cli : public ::testing::Test {
     return s.str();
   }
   std::size_t files() const {
-    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}));
+    return static_cast<std::size_t>(
+        std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}));
   }
   fs::path dir_;
 };
@@ -70,11 +72,12 @@ TEST_F(Cli, RenderWritesTheImageAndTheTruth) {
 
 TEST_F(Cli, BadConfigExitsTwoWithOneLinePerViolationAndWritesNothing) {
   std::ofstream(path("bad.toml")) << "[optics]\nblur_sigma_px = -1\n";
-  const Outcome r = run("render --config " + path("bad.toml") + " --out " + path("scene.png") + " --truth " +
-                    path("truth.csv"));
+  const Outcome r = run("render --config " + path("bad.toml") + " --out " + path("scene.png") +
+                        " --truth " + path("truth.csv"));
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(lines(r.err), 1U) << r.err;
-  EXPECT_NE(r.err.find("optics.blur_sigma_px = -1: must be in [0, 20]"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("optics.blur_sigma_px = -1: must be in [0, 20]"), std::string::npos)
+      << r.err;
   EXPECT_EQ(files(), 1U);  // only bad.toml
 }
 

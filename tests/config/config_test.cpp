@@ -43,25 +43,33 @@ TEST(Config, AFileOverridesOnlyWhatItNames) {
 }
 
 TEST(Config, EveryErrorNamesKeyValueAndRule) {
-  auto c = parse_config("[camera]\nwidth_px = 0\nfps = \"fast\"\n[task]\nmode = \"zigzag\"\n[pattern]\npich_x_um = 3\n",
-                        "f.toml");
+  auto c = parse_config(
+      "[camera]\nwidth_px = 0\nfps = \"fast\"\n[task]\nmode = \"zigzag\"\n[pattern]\npich_x_um = "
+      "3\n",
+      "f.toml");
   ASSERT_FALSE(c);
   const auto& m = c.error().messages();
   ASSERT_EQ(m.size(), 4U) << c.error().what();
   EXPECT_EQ(m[0], "f.toml:2: camera.width_px = 0: must be in [8, 16384]");
   EXPECT_EQ(m[1], "f.toml:3: camera.fps = \"fast\": must be a number");
-  EXPECT_EQ(m[2], "f.toml:5: task.mode = \"zigzag\": must be one of \"constant-velocity\", \"stop-and-go\"");
+  EXPECT_EQ(
+      m[2],
+      "f.toml:5: task.mode = \"zigzag\": must be one of \"constant-velocity\", \"stop-and-go\"");
   EXPECT_EQ(m[3], "f.toml:7: unknown key 'pattern.pich_x_um' (did you mean 'pattern.pitch_x_um'?)");
 }
 
 TEST(Config, CrossFieldRulesAreChecked) {
-  auto c = parse_config("[pattern]\nfeature_height_um = 120\n[camera]\nexposure_s = 0.002\n", "f.toml");
+  auto c =
+      parse_config("[pattern]\nfeature_height_um = 120\n[camera]\nexposure_s = 0.002\n", "f.toml");
   ASSERT_FALSE(c);
   const std::string all = c.error().what();
-  EXPECT_NE(all.find("f.toml: pattern.feature_height_um = 120.0: must be less than pattern.pitch_y_um = 115.0"),
+  EXPECT_NE(all.find("f.toml: pattern.feature_height_um = 120.0: must be less than "
+                     "pattern.pitch_y_um = 115.0"),
             std::string::npos)
       << all;
-  EXPECT_NE(all.find("camera.exposure_s = 0.002: must not exceed the frame period"), std::string::npos) << all;
+  EXPECT_NE(all.find("camera.exposure_s = 0.002: must not exceed the frame period"),
+            std::string::npos)
+      << all;
 }
 
 TEST(Config, TheDefaultFileReadsBackToTheDefault) {
@@ -88,8 +96,9 @@ namespace {
 TEST(Config, BarrelDistortionThatFoldsInsideTheImageIsRejected) {
   auto c = parse_config("[camera]\nk1 = -0.2\n", "f.toml");
   ASSERT_FALSE(c);
-  EXPECT_NE(c.error().what().find("f.toml: camera.k1 = -0.2: barrel distortion this strong folds over"),
-            std::string::npos)
+  EXPECT_NE(
+      c.error().what().find("f.toml: camera.k1 = -0.2: barrel distortion this strong folds over"),
+      std::string::npos)
       << c.error().what();
   EXPECT_TRUE(parse_config("[camera]\nk1 = -0.05\n", "f.toml"));
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace kiloservo {
 namespace {
@@ -37,6 +38,27 @@ TEST(Random, NormalSamplerHasUnitMomentsAndGaussianTails) {
   EXPECT_NEAR(s4 / kN, 3.0, 0.03);
   EXPECT_NEAR(static_cast<double>(beyond2) / kN, 0.0455003, 0.0005);    // 2 P(Z > 2)
   EXPECT_NEAR(static_cast<double>(beyond35) / kN, 4.6525e-4, 0.00006);  // the ziggurat's tail
+}
+
+TEST(Random, FilledNormalsHaveUnitMomentsAndGaussianTails) {
+  Xoshiro256pp rng(4321);
+  const NormalSampler normal;
+  std::vector<float> v(2'000'001);
+  normal.fill(rng, v.data(), v.size());
+  double s1 = 0, s2 = 0, s4 = 0;
+  std::size_t beyond2 = 0, beyond35 = 0;
+  for (const float f : v) {
+    const double x = f;
+    s1 += x, s2 += x * x, s4 += x * x * x * x;
+    beyond2 += std::abs(x) > 2.0;
+    beyond35 += std::abs(x) > 3.5;
+  }
+  const auto n = static_cast<double>(v.size());
+  EXPECT_NEAR(s1 / n, 0.0, 0.003);
+  EXPECT_NEAR(s2 / n, 1.0, 0.004);
+  EXPECT_NEAR(s4 / n, 3.0, 0.03);
+  EXPECT_NEAR(static_cast<double>(beyond2) / n, 0.0455003, 0.0005);
+  EXPECT_NEAR(static_cast<double>(beyond35) / n, 4.6525e-4, 0.00006);
 }
 
 TEST(Random, UniformIsInTheHalfOpenUnitInterval) {

@@ -50,7 +50,8 @@ TEST(ConfigSchema, ReportsEveryViolationWithKeyValueAndRule) {
   Fields f;
   auto s = schema_for(f);
   auto r = s.apply(
-      "[a]\ngain = 0.0\ncount = 2.5\nseed = -1\ngian = 3\n[b]\non = 1\nmode = \"medium\"\ncentre = 7\n[c]\nx = 1\n",
+      "[a]\ngain = 0.0\ncount = 2.5\nseed = -1\ngian = 3\n[b]\non = 1\nmode = \"medium\"\ncentre = "
+      "7\n[c]\nx = 1\n",
       "t.toml");
   ASSERT_FALSE(r);
   const auto& m = r.error().messages();

@@ -21,7 +21,8 @@ class ImageFile : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("kiloservo_io_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("kiloservo_io_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -31,7 +32,8 @@ class ImageFile : public ::testing::Test {
     std::ofstream(path(name), std::ios::binary) << bytes;
   }
   std::size_t files_in_dir() const {
-    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}));
+    return static_cast<std::size_t>(
+        std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}));
   }
   fs::path dir_;
 };
@@ -39,7 +41,8 @@ class ImageFile : public ::testing::Test {
 Image gradient(int w, int h) {
   Image img(w, h);
   for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) img.view()(x, y) = static_cast<std::uint8_t>((x * 7 + y * 13) & 0xff);
+    for (int x = 0; x < w; ++x)
+      img.view()(x, y) = static_cast<std::uint8_t>((x * 7 + y * 13) & 0xff);
   }
   return img;
 }
@@ -91,7 +94,8 @@ TEST_F(ImageFile, ReadsByContentNotByName) {
 }
 
 TEST_F(ImageFile, PgmHeaderCommentsAndWhitespaceAreAccepted) {
-  write_bytes("c.pgm", std::string("P5\n# a comment\n 3 # width\n2\n# maxval next\n255\n") + "abcdef");
+  write_bytes("c.pgm",
+              std::string("P5\n# a comment\n 3 # width\n2\n# maxval next\n255\n") + "abcdef");
   auto img = read_image(path("c.pgm"));
   ASSERT_TRUE(img) << img.error().what();
   EXPECT_EQ(img->width(), 3);
@@ -106,9 +110,11 @@ struct BadCase {
 
 TEST_F(ImageFile, BadFilesGetAClearErrorNamingFileAndRule) {
   const BadCase cases[] = {
-      {"magic.pgm", "P2\n2 2\n255\n1 2 3 4", "Netpbm type 'P2': only binary 8-bit greyscale PGM ('P5') is supported"},
+      {"magic.pgm", "P2\n2 2\n255\n1 2 3 4",
+       "Netpbm type 'P2': only binary 8-bit greyscale PGM ('P5') is supported"},
       {"truncated.pgm", "P5\n4 4\n255\nabc", "PGM data is truncated: 3 of 16 pixel bytes present"},
-      {"maxval.pgm", "P5\n2 2\n65535\n12345678", "PGM maxval is 65535: only 8-bit (255) is supported"},
+      {"maxval.pgm", "P5\n2 2\n65535\n12345678",
+       "PGM maxval is 65535: only 8-bit (255) is supported"},
       {"zero.pgm", "P5\n0 5\n255\n", "PGM size 0 x 5: width and height must be at least 1"},
       {"huge.pgm", "P5\n100000 100000\n255\n", "exceeds the limit of 16384 px a side"},
       {"header.pgm", "P5\n12", "PGM header is incomplete"},
@@ -154,7 +160,8 @@ TEST_F(ImageFile, SixteenBitAndColourPngsAreRejected) {
   write_bytes("16.png", png_with_format(PNG_FORMAT_LINEAR_Y, 4, 4));
   auto a = read_image(path("16.png"));
   ASSERT_FALSE(a);
-  EXPECT_NE(a.error().what().find("PNG is 16-bit: only 8-bit greyscale is supported"), std::string::npos);
+  EXPECT_NE(a.error().what().find("PNG is 16-bit: only 8-bit greyscale is supported"),
+            std::string::npos);
   write_bytes("rgb.png", png_with_format(PNG_FORMAT_RGB, 4, 4));
   auto b = read_image(path("rgb.png"));
   ASSERT_FALSE(b);

@@ -99,8 +99,10 @@ double polygon_pixel(const std::vector<Vec2>& poly, int u, int v, double sigma) 
           xr = std::max(xr, x);
         }
         if (xr <= xl) continue;
-        const double ky = sigma == 0.0 ? 1.0 : phi_cdf((y - v + 0.5) / sigma) - phi_cdf((y - v - 0.5) / sigma);
-        const double kx = kernel_integral(xr, u - 0.5, u + 0.5, sigma) - kernel_integral(xl, u - 0.5, u + 0.5, sigma);
+        const double ky =
+            sigma == 0.0 ? 1.0 : phi_cdf((y - v + 0.5) / sigma) - phi_cdf((y - v - 0.5) / sigma);
+        const double kx = kernel_integral(xr, u - 0.5, u + 0.5, sigma) -
+                          kernel_integral(xl, u - 0.5, u + 0.5, sigma);
         total += 0.5 * h * gw[g] * ky * kx;
       }
     }
@@ -138,7 +140,8 @@ TEST(CameraSimulator, AxisAlignedPixelsAreExactAreaIntegrals) {
     for (int trial = 0; trial < 3; ++trial) {
       const Vec2 stage{rng.uniform(-3, 3), rng.uniform(-3, 3)};
       // Coverage is stored as float: 1e-6 is its resolution, not the method's.
-      EXPECT_LT(max_polygon_error(sim, stage, sigma), 2e-6) << "sigma " << sigma << " stage " << stage.x << "," << stage.y;
+      EXPECT_LT(max_polygon_error(sim, stage, sigma), 2e-6)
+          << "sigma " << sigma << " stage " << stage.x << "," << stage.y;
     }
   }
 }
@@ -148,7 +151,8 @@ TEST(CameraSimulator, RotatedPixelsMatchTheIndependentIntegral) {
     for (double sigma : {0.5, 0.8, 1.5}) {
       auto sim = make(small_scene(sigma, rotation));
       const double err = max_polygon_error(sim, {1.37, -0.81}, sigma);
-      std::printf("rotation %5.1f deg, sigma %.1f px: max |coverage - reference| = %.2e\n", rotation, sigma, err);
+      std::printf("rotation %5.1f deg, sigma %.1f px: max |coverage - reference| = %.2e\n",
+                  rotation, sigma, err);
       EXPECT_LT(err, 2e-5) << "rotation " << rotation << " sigma " << sigma;
     }
   }
@@ -187,7 +191,8 @@ TEST(CameraSimulator, MotionBlurIsTheTimeAverageOfStillFrames) {
       for (std::size_t i = 0; i < average.size(); ++i) {
         worst = std::max(worst, std::abs(average[i] - moving.coverage()[i]));
       }
-      EXPECT_LT(worst, 5e-5) << "velocity " << velocity.x << "," << velocity.y << " rotation " << rotation;
+      EXPECT_LT(worst, 5e-5) << "velocity " << velocity.x << "," << velocity.y << " rotation "
+                             << rotation;
     }
   }
 }
@@ -213,8 +218,10 @@ double distorted_pixel(const CameraSimulator& sim, int u, int v, double sigma) {
   const double ax = std::max(x0, qp.x - reach), bx = std::min(x1, qp.x + reach);
   const double ay = std::max(y0, qp.y - reach), by = std::min(y1, qp.y + reach);
   if (ax >= bx || ay >= by) return 0.0;
-  static const double gx[4] = {-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526};
-  static const double gw[4] = {0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538};
+  static const double gx[4] = {-0.8611363115940526, -0.3399810435848563, 0.3399810435848563,
+                               0.8611363115940526};
+  static const double gw[4] = {0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
+                               0.3478548451374538};
   const int nx = static_cast<int>(std::ceil((bx - ax) / 0.1));
   const int ny = static_cast<int>(std::ceil((by - ay) / 0.1));
   const double hx = (bx - ax) / nx, hy = (by - ay) / ny;
@@ -266,13 +273,16 @@ TEST(CameraSimulator, DistortedPixelsMatchImagePlaneBlur) {
       for (int x = 0; x < sim.width(); x += 3) {
         const double e = std::abs(coverage_at(sim, x, y) - distorted_pixel(sim, x, y, 0.8));
         double to_corner = 1e300;
-        for (Vec2 c : corners) to_corner = std::min(to_corner, norm(c - Vec2{double(x), double(y)}));
+        for (Vec2 c : corners)
+          to_corner = std::min(to_corner, norm(c - Vec2{double(x), double(y)}));
         (to_corner > 5.0 * 0.8 + 1.0 ? edge_worst : corner_worst) =
             std::max(to_corner > 5.0 * 0.8 + 1.0 ? edge_worst : corner_worst, e);
       }
     }
-    std::printf("k1 %.2f: max |coverage - image-plane-blur reference| = %.2e along edges, %.2e near corners\n",
-                k.k1, edge_worst, corner_worst);
+    std::printf(
+        "k1 %.2f: max |coverage - image-plane-blur reference| = %.2e along edges, %.2e near "
+        "corners\n",
+        k.k1, edge_worst, corner_worst);
     EXPECT_LT(edge_worst, k.edge_tolerance) << "k1 " << k.k1;
     EXPECT_LT(corner_worst, k.corner_tolerance) << "k1 " << k.k1;
   }
@@ -301,8 +311,10 @@ TEST(CameraSimulator, TruthAgreesWithIntensityCentroidOfBlurredFeature) {
         ASSERT_EQ(sim.truth().size(), 1U);
         const Vec2 truth = sim.truth()[0].centre_px;
         const Vec2 got = centroid(sim, 0, 0, sim.width() - 1, sim.height() - 1);
-        EXPECT_LT(std::abs(got.x - truth.x), 0.002) << "rotation " << rotation << " sigma " << sigma;
-        EXPECT_LT(std::abs(got.y - truth.y), 0.002) << "rotation " << rotation << " sigma " << sigma;
+        EXPECT_LT(std::abs(got.x - truth.x), 0.002)
+            << "rotation " << rotation << " sigma " << sigma;
+        EXPECT_LT(std::abs(got.y - truth.y), 0.002)
+            << "rotation " << rotation << " sigma " << sigma;
       }
     }
   }
@@ -463,7 +475,9 @@ TEST(CameraSimulator, DarkFeaturesOnBrightSubstrate) {
   auto sim = make(scene);
   sim.render_optical({}, {});
   const Vec2 c = sim.truth()[0].centre_px;
-  EXPECT_NEAR(sim.expected_grey(static_cast<int>(std::lround(c.x)), static_cast<int>(std::lround(c.y))), 40.0, 1e-4);
+  EXPECT_NEAR(
+      sim.expected_grey(static_cast<int>(std::lround(c.x)), static_cast<int>(std::lround(c.y))),
+      40.0, 1e-4);
   EXPECT_NEAR(sim.expected_grey(0, 0), 200.0, 1e-4);
 }
 
@@ -497,7 +511,8 @@ TEST(CameraSimulator, RendersIntoAStridedView) {
   sim.render({}, {}, 4, strided);
   for (int y = 0; y < sim.height(); ++y) {
     for (int x = 0; x < sim.width(); ++x) ASSERT_EQ(strided(x, y), plain.view()(x, y));
-    for (int x = sim.width(); x < sim.width() + 13; ++x) ASSERT_EQ(buffer[static_cast<std::size_t>(y * (sim.width() + 13) + x)], 7);
+    for (int x = sim.width(); x < sim.width() + 13; ++x)
+      ASSERT_EQ(buffer[static_cast<std::size_t>(y * (sim.width() + 13) + x)], 7);
   }
 }
 
@@ -508,7 +523,8 @@ TEST(CameraSimulator, InvalidSceneIsRejectedWithEveryReason) {
   auto sim = CameraSimulator::create(scene);
   ASSERT_FALSE(sim.has_value());
   EXPECT_EQ(sim.error().messages().size(), 2U);
-  EXPECT_NE(sim.error().what().find("pattern.feature_width_um = 300.0: must be less than pattern.pitch_x_um"),
+  EXPECT_NE(sim.error().what().find(
+                "pattern.feature_width_um = 300.0: must be less than pattern.pitch_x_um"),
             std::string::npos);
 }
 

@@ -31,7 +31,9 @@ struct CameraParams {
 // A row-major 2 × 2 matrix.
 struct Mat2 {
   double a = 1.0, b = 0.0, c = 0.0, d = 1.0;
-  [[nodiscard]] constexpr Vec2 operator*(Vec2 v) const noexcept { return {a * v.x + b * v.y, c * v.x + d * v.y}; }
+  [[nodiscard]] constexpr Vec2 operator*(Vec2 v) const noexcept {
+    return {a * v.x + b * v.y, c * v.x + d * v.y};
+  }
   [[nodiscard]] constexpr double det() const noexcept { return a * d - b * c; }
   [[nodiscard]] constexpr Mat2 inverse() const noexcept {
     const double k = 1.0 / det();

@@ -44,8 +44,8 @@ class Error {
 template <typename T>
 class [[nodiscard]] Expected {
  public:
-  Expected(T value) : state_(std::move(value)) {}         // NOLINT: implicit by design
-  Expected(Error error) : state_(std::move(error)) {      // NOLINT: implicit by design
+  Expected(T value) : state_(std::move(value)) {}     // NOLINT: implicit by design
+  Expected(Error error) : state_(std::move(error)) {  // NOLINT: implicit by design
     assert(!std::get<Error>(state_).empty());
   }
 

@@ -24,7 +24,7 @@ class ImageView {
       : ImageView(data, width, height, width) {}
   // A view of T is also a view of const T.
   template <typename U>
-    requires std::is_same_v<const U, T>
+  requires std::is_same_v<const U, T>
   constexpr ImageView(ImageView<U> other) noexcept  // NOLINT: implicit by design
       : ImageView(other.data(), other.width(), other.height(), other.stride()) {}
 
@@ -56,7 +56,8 @@ class Image {
  public:
   Image() = default;
   Image(int width, int height, std::uint8_t fill = 0)
-      : width_(width), height_(height),
+      : width_(width),
+        height_(height),
         pixels_(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), fill) {}
 
   [[nodiscard]] int width() const noexcept { return width_; }

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 
 namespace kiloservo {
@@ -24,7 +25,9 @@ constexpr std::uint64_t mix64(std::uint64_t z) noexcept {
 
 class Xoshiro256pp {
  public:
-  explicit Xoshiro256pp(std::uint64_t seed, std::uint64_t stream = 0) noexcept { reseed(seed, stream); }
+  explicit Xoshiro256pp(std::uint64_t seed, std::uint64_t stream = 0) noexcept {
+    reseed(seed, stream);
+  }
 
   void reseed(std::uint64_t seed, std::uint64_t stream = 0) noexcept {
     std::uint64_t z = seed ^ mix64(stream ^ 0x6a09e667f3bcc909ULL);
@@ -58,15 +61,49 @@ class Xoshiro256pp {
   std::array<std::uint64_t, 4> s_{};
 };
 
-// Standard normal deviates by the ziggurat method; the tables are built once, at first use.
+// Standard normal deviates by the ziggurat method. The tables are built once per process, at
+// the first construction (set-up); drawing is inline on the fast path (~99 % of draws).
 class NormalSampler {
  public:
-  double operator()(Xoshiro256pp& rng) const noexcept;
+  struct Tables {
+    std::array<double, 128> k{};             // acceptance bound of each layer, scaled by 2^31
+    std::array<std::uint32_t, 128> k_int{};  // the same, as an integer for the fast test
+    std::array<double, 128> w{};             // layer width, scaled by 2^-31
+    std::array<double, 128> f{};             // density at the layer's edge
+  };
 
-  struct Tables;
+  NormalSampler() noexcept : t_(&tables()) {}
+
+  double operator()(Xoshiro256pp& rng) const noexcept {
+    const std::uint64_t bits = rng();
+    const std::size_t layer = bits & 127U;
+    return draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), layer);
+  }
+
+  // Fills `out` with deviates, two from each 64-bit draw: layers from bits 0-6 and 7-13, values
+  // from bits 32-63 and 14-31 (the second has 2^-17 resolution, far below any use here).
+  void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {
+    std::size_t i = 0;
+    for (; i + 1 < n; i += 2) {
+      const std::uint64_t bits = rng();
+      out[i] = static_cast<float>(draw(
+          rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), bits & 127U));
+      out[i + 1] = static_cast<float>(
+          draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits) & 0xffffc000U),
+               (bits >> 7) & 127U));
+    }
+    if (i < n) out[i] = static_cast<float>((*this)(rng));
+  }
 
  private:
+  double draw(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept {
+    const auto magnitude = static_cast<std::uint32_t>(hz < 0 ? -static_cast<std::int64_t>(hz) : hz);
+    if (magnitude < t_->k_int[layer]) return static_cast<double>(hz) * t_->w[layer];
+    return edge(rng, hz, layer);
+  }
   static const Tables& tables() noexcept;
+  double edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept;
+  const Tables* t_;
 };
 
 }  // namespace kiloservo

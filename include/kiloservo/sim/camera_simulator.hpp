@@ -89,14 +89,16 @@ class CameraSimulator {
   bool separable_ = true;  // axis-aligned lattice, no distortion: closed form per pixel
   Vec2 view_min_um_;       // product-space box that can touch the image, relative to the stage
   Vec2 view_max_um_;
-  std::vector<float> coverage_;  // W × H
-  std::vector<float> shading_;   // W × H vignetting factors (empty when there is none)
-  std::vector<double> profile_x_;
-  std::vector<double> profile_y_;
+  std::vector<float> coverage_;   // W × H
+  std::vector<float> shading_;    // W × H vignetting factors (empty when there is none)
+  std::vector<float> profile_x_;  // separable path: coverage of each column, then of each row
+  std::vector<float> profile_y_;
+  std::vector<float> noise_;  // one row of standard normal deviates
   std::vector<FeatureTruth> truth_;
   std::size_t truth_count_ = 0;
-  detail::QuadratureRule pixel_rule_;  // over a pixel's side, for the general path
-  detail::QuadratureRule time_rule_;   // over the exposure, for diagonal or general motion
+  detail::QuadratureRule pixel_rule_;               // over a pixel's side, for the general path
+  std::vector<detail::QuadratureRule> time_rules_;  // [n]: n-point rule over the exposure
+  [[nodiscard]] const detail::QuadratureRule& time_rule(double travel_px) const noexcept;
 };
 
 }  // namespace kiloservo::sim

@@ -45,11 +45,12 @@ struct PatternConfig {
   double pitch_x_um = 240.0;
   double pitch_y_um = 115.0;
   // Product coordinates of feature (0, 0)'s centre relative to the point seen at the principal
-  // point when the stage is at (0, 0): half a pitch puts 2 × 8 complete features in the default view.
+  // point when the stage is at (0, 0): half a pitch puts 2 × 8 complete features in the default
+  // view.
   double offset_x_um = 120.0;
   double offset_y_um = 57.5;
   double background_grey = 40.0;
-  double feature_grey = 200.0;  // below background_grey: dark features on a bright substrate
+  double feature_grey = 200.0;       // below background_grey: dark features on a bright substrate
   double placement_jitter_um = 0.0;  // σ of each feature's placement error (per lattice index)
   double missing_fraction = 0.0;     // fraction of features absent (defects)
   std::uint64_t seed = 1;            // product seed: jitter and defects

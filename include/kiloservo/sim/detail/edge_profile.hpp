@@ -22,8 +22,9 @@ inline double normal_pdf(double t) noexcept {
   return std::exp(-0.5 * t * t) * (0.5 * std::numbers::sqrt2 * std::numbers::inv_sqrtpi);
 }
 
-// Beyond this many σ the Gaussian's tail is below double precision: Φ is 0 or 1 exactly.
-inline constexpr double kTailSigmas = 8.5;
+// Beyond this many σ the Gaussian's tail (Φ(-6.5) = 4e-11) is below the renderer's float
+// coverage resolution: Φ is taken as 0 or 1 there.
+inline constexpr double kTailSigmas = 6.5;
 
 inline double g1(double x, double sigma) noexcept {
   if (sigma <= 0.0 || x >= kTailSigmas * sigma) return std::max(x, 0.0);
