@@ -13,11 +13,14 @@ if(OpenCV_FOUND)
   target_compile_definitions(detect_accuracy PRIVATE KILOSERVO_HAVE_OPENCV)
 endif()
 
-
 # traj: via-point polynomial solve/evaluate and re-planning, beside the raw-time Vandermonde LU.
 add_executable(traj_benchmark traj_benchmark.cpp)
 target_link_libraries(traj_benchmark PRIVATE kiloservo::traj benchmark::benchmark Eigen3::Eigen)
 kiloservo_warnings(traj_benchmark)
+
+add_executable(camera_simulator_benchmark camera_simulator_benchmark.cpp)
+target_link_libraries(camera_simulator_benchmark PRIVATE kiloservo::sim benchmark::benchmark)
+kiloservo_warnings(camera_simulator_benchmark)
 
 add_executable(detect_benchmark detect_benchmark.cpp)
 target_link_libraries(detect_benchmark PRIVATE kiloservo::detect kiloservo::sim benchmark::benchmark)

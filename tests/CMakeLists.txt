@@ -19,6 +19,7 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(config)
 add_subdirectory(calib)
 add_subdirectory(traj)
 add_subdirectory(sim)
