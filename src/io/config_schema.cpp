@@ -122,7 +122,8 @@ Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view 
 
   std::function<void(const toml::table&, const std::string&)> walk =
       [&](const toml::table& table, const std::string& prefix) {
-        for (auto&& [k, node] : table) {
+        for (auto&& [k, entry] : table) {
+          const toml::node& node = entry;  // a plain reference: lambdas below capture it
           const std::string key =
               prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
           const std::string where = src + ":" + std::to_string(node.source().begin.line) + ": ";

@@ -1,13 +1,15 @@
-# libFuzzer targets (clang; the "fuzz" preset): one executable per parser. The sources under test
-# are compiled into each target so that they carry the fuzzer's coverage instrumentation.
-set(KILOSERVO_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined)
+# libFuzzer targets (clang; the "fuzz" preset): one executable per parser. With
+# KILOSERVO_BUILD_FUZZERS every project target carries the fuzzer's coverage instrumentation and
+# ASan/UBSan (cmake/KiloservoModule.cmake); each target here links the fuzzer runtime.
+function(kiloservo_add_fuzzer name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+endfunction()
 
-add_executable(csv_fuzz csv_fuzz.cpp
-  ${PROJECT_SOURCE_DIR}/src/io/csv.cpp
-  ${PROJECT_SOURCE_DIR}/src/traj/via_point.cpp
-  ${PROJECT_SOURCE_DIR}/src/traj/polynomial_trajectory.cpp
-  ${PROJECT_SOURCE_DIR}/src/traj/segment_trajectory.cpp
-  ${PROJECT_SOURCE_DIR}/src/traj/plan.cpp)
-target_link_libraries(csv_fuzz PRIVATE kiloservo::io)
-target_compile_options(csv_fuzz PRIVATE ${KILOSERVO_FUZZ_FLAGS})
-target_link_options(csv_fuzz PRIVATE ${KILOSERVO_FUZZ_FLAGS})
+kiloservo_add_fuzzer(pgm_fuzz SOURCES pgm_fuzz.cpp DEPS kiloservo::io)
+kiloservo_add_fuzzer(png_fuzz SOURCES png_fuzz.cpp DEPS kiloservo::io)
+kiloservo_add_fuzzer(config_fuzz SOURCES config_fuzz.cpp DEPS kiloservo::kiloservo)
+kiloservo_add_fuzzer(csv_fuzz SOURCES csv_fuzz.cpp DEPS kiloservo::io kiloservo::traj)
