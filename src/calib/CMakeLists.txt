@@ -1,3 +1,4 @@
 kiloservo_add_module(calib
-  SOURCES telecentric_camera.cpp
-  PUBLIC_DEPS kiloservo::core kiloservo::io)
+  SOURCES telecentric_camera.cpp lattice_indexing.cpp pattern_calibration.cpp calibration_file.cpp
+  PUBLIC_DEPS kiloservo::core kiloservo::io
+  PRIVATE_DEPS kiloservo::detect Eigen3::Eigen tomlplusplus::tomlplusplus)

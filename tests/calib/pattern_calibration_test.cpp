@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/calib/pattern_calibration.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "kiloservo/core/random.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+
+namespace kiloservo::calib {
+namespace {
+
+sim::SceneConfig full_frame_scene() {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.camera.um_per_px_x = 3.08;
+  scene.camera.um_per_px_y = 3.11;
+  scene.camera.rotation_deg = 0.7;
+  scene.camera.skew_deg = 0.2;
+  scene.camera.k1 = 0.00125;  // the image corners move by k1·R = 0.5 px
+  scene.camera.principal_point_x = 331.0;
+  scene.camera.principal_point_y = 228.0;
+  return scene;
+}
+
+// Detected centres of frames rendered at `stages`.
+std::vector<CalibrationView> views_of(const sim::SceneConfig& scene,
+                                      const std::vector<Vec2>& stages) {
+  auto simulator = sim::CameraSimulator::create(scene);
+  EXPECT_TRUE(simulator) << (simulator ? "" : simulator.error().what());
+  Image image(simulator->width(), simulator->height());
+  const detect::DetectorConfig config;
+  detect::DetectorWorkspace ws(config, image.width(), image.height());
+  std::vector<CalibrationView> views;
+  for (std::size_t k = 0; k < stages.size(); ++k) {
+    EXPECT_EQ(simulator->render(stages[k], {}, k, image.view()), sim::RenderStatus::ok);
+    EXPECT_EQ(detect::detect(image.view(), config, ws), detect::DetectStatus::ok);
+    CalibrationView view{"frame" + std::to_string(k), {}};
+    for (const auto& f : ws.features()) view.centres_px.push_back(f.centre_px);
+    views.push_back(std::move(view));
+  }
+  return views;
+}
+
+std::vector<Vec2> stage_positions(int n, std::uint64_t seed) {
+  Xoshiro256pp rng(seed);
+  std::vector<Vec2> out;
+  for (int k = 0; k < n; ++k) out.push_back({rng.uniform(-500, 500), rng.uniform(-300, 300)});
+  return out;
+}
+
+TEST(PatternCalibration, FullFramesRecoverScaleRotationSkewAndDistortion) {
+  const std::uint64_t seed = 5;
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  const sim::SceneConfig scene = full_frame_scene();
+  const auto views = views_of(scene, stage_positions(6, seed));
+  CalibrationOptions options;
+  auto result = calibrate(views, 640, 480, options);
+  ASSERT_TRUE(result) << result.error().what();
+  const CameraParams& p = result->params;
+  EXPECT_LT(std::abs(p.um_per_px_x / 3.08 - 1.0), 50e-6);
+  EXPECT_LT(std::abs(p.um_per_px_y / 3.11 - 1.0), 50e-6);
+  EXPECT_LT(std::abs(p.rotation_deg - 0.7), 0.005);
+  EXPECT_LT(std::abs(p.skew_deg - 0.2), 0.005);
+  EXPECT_NEAR(p.k1, 0.00125, 0.1 * 0.00125);
+  EXPECT_TRUE(result->k1_estimated);
+  EXPECT_LT(result->rms_residual_px, 0.05);
+  EXPECT_GT(result->std.um_per_px_x, 0.0);
+  EXPECT_LT(result->std.um_per_px_x, 1e-4);
+  for (const auto& w : result->warnings) ADD_FAILURE() << "unexpected warning: " << w;
+}
+
+TEST(PatternCalibration, AStripWarnsThatDistortionAndPrincipalPointAreNotObservable) {
+  const sim::SceneConfig scene;  // the default 619 × 75 strip
+  const auto views = views_of(scene, {{0, 0}, {37, 3}, {-91, -4}});
+  auto result = calibrate(views, 619, 75, CalibrationOptions{});
+  ASSERT_TRUE(result) << result.error().what();
+  bool principal_point = false;
+  for (const auto& w : result->warnings) {
+    principal_point |= w.find("principal point is not observable") != std::string::npos;
+  }
+  EXPECT_TRUE(principal_point);
+  EXPECT_FALSE(result->principal_point_estimated);
+  EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 100e-6);
+  EXPECT_LT(std::abs(result->params.rotation_deg), 0.01);
+}
+
+TEST(PatternCalibration, ToleratesMissingFeaturesASpuriousBlobAndTheBorder) {
+  const sim::SceneConfig scene = full_frame_scene();
+  auto views = views_of(scene, stage_positions(3, 9));
+  // Drop a few features and add a blob between two lattice sites.
+  views[0].centres_px.erase(views[0].centres_px.begin() + 5);
+  views[0].centres_px.erase(views[0].centres_px.begin() + 20);
+  views[1].centres_px.push_back(views[1].centres_px[10] + Vec2{17.0, 11.0});
+  auto result = calibrate(views, 640, 480, CalibrationOptions{});
+  ASSERT_TRUE(result) << result.error().what();
+  EXPECT_EQ(result->rejected, 1);
+  EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 100e-6);
+}
+
+TEST(PatternCalibration, TooFewFeaturesIsAnErrorNamingTheImage) {
+  std::vector<CalibrationView> views{{"tiny.png", {{10, 10}, {88, 10}, {10, 47}}}};
+  auto result = calibrate(views, 619, 75, CalibrationOptions{});
+  ASSERT_FALSE(result);
+  EXPECT_NE(result.error().what().find("tiny.png: 3 features on the lattice: calibration needs at "
+                                       "least 4, in at least 2 rows and 2 columns"),
+            std::string::npos)
+      << result.error().what();
+}
+
+TEST(PatternCalibration, APitchThatDoesNotMatchTheLatticeIsAnError) {
+  const auto views = views_of(sim::SceneConfig{}, {{0, 0}});
+  CalibrationOptions options;
+  options.pitch_x_um = 240;
+  options.pitch_y_um = 240;
+  auto result = calibrate(views, 619, 75, options);
+  ASSERT_FALSE(result);
+  EXPECT_NE(result.error().what().find("the pitch does not match the pattern's lattice"),
+            std::string::npos)
+      << result.error().what();
+  options.pitch_y_um = -1;
+  auto negative = calibrate(views, 619, 75, options);
+  ASSERT_FALSE(negative);
+  EXPECT_NE(negative.error().what().find("pitch_y_um -1.0: must be a number > 0"),
+            std::string::npos)
+      << negative.error().what();
+}
+
+}  // namespace
+}  // namespace kiloservo::calib
