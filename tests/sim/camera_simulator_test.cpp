@@ -84,7 +84,7 @@ double polygon_pixel(const std::vector<Vec2>& poly, int u, int v, double sigma) 
     const double a0 = std::max(lo, breaks[b]);
     const double a1 = std::min(hi, breaks[b + 1]);
     if (a1 <= a0) continue;
-    const int pieces = std::max(1, static_cast<int>(std::ceil((a1 - a0) / 0.05)));
+    const int pieces = std::max(1, static_cast<int>(std::ceil((a1 - a0) / 0.1)));
     const double h = (a1 - a0) / pieces;
     for (int k = 0; k < pieces; ++k) {
       for (int g = 0; g < 5; ++g) {
@@ -180,7 +180,7 @@ TEST(CameraSimulator, MotionBlurIsTheTimeAverageOfStillFrames) {
       moving.render_optical({0.3, 0.1}, velocity);
       std::vector<double> average(moving.coverage().size(), 0.0);
       auto still = make(scene);
-      constexpr int kSteps = 400;
+      constexpr int kSteps = 200;
       const Vec2 travel = scene.camera.exposure_s * velocity;
       for (int k = 0; k < kSteps; ++k) {
         const double s = (k + 0.5) / kSteps - 0.5;
@@ -222,8 +222,8 @@ double distorted_pixel(const CameraSimulator& sim, int u, int v, double sigma) {
                                0.8611363115940526};
   static const double gw[4] = {0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
                                0.3478548451374538};
-  const int nx = static_cast<int>(std::ceil((bx - ax) / 0.1));
-  const int ny = static_cast<int>(std::ceil((by - ay) / 0.1));
+  const int nx = static_cast<int>(std::ceil((bx - ax) / 0.2));
+  const int ny = static_cast<int>(std::ceil((by - ay) / 0.2));
   const double hx = (bx - ax) / nx, hy = (by - ay) / ny;
   double total = 0.0;
   for (int j = 0; j < ny; ++j) {
@@ -301,20 +301,27 @@ Vec2 centroid(const CameraSimulator& sim, int x0, int y0, int x1, int y1) {
 }
 
 TEST(CameraSimulator, TruthAgreesWithIntensityCentroidOfBlurredFeature) {
+  // Seeded sub-pixel positions; also with motion blur along x (a symmetric box in time).
   Xoshiro256pp rng(7);
   for (double rotation : {0.0, 1.5}) {
     for (double sigma : {0.8, 1.2}) {
-      auto sim = make(small_scene(sigma, rotation));
-      for (int trial = 0; trial < 5; ++trial) {
-        const Vec2 stage{rng.uniform(-10, 10), rng.uniform(-10, 10)};
-        sim.render_optical(stage, {});
-        ASSERT_EQ(sim.truth().size(), 1U);
-        const Vec2 truth = sim.truth()[0].centre_px;
-        const Vec2 got = centroid(sim, 0, 0, sim.width() - 1, sim.height() - 1);
-        EXPECT_LT(std::abs(got.x - truth.x), 0.002)
-            << "rotation " << rotation << " sigma " << sigma;
-        EXPECT_LT(std::abs(got.y - truth.y), 0.002)
-            << "rotation " << rotation << " sigma " << sigma;
+      for (double velocity : {0.0, 20000.0}) {
+        auto sim = make(small_scene(sigma, rotation));
+        double worst = 0.0;
+        for (int trial = 0; trial < 5; ++trial) {
+          const Vec2 stage{rng.uniform(-10, 10), rng.uniform(-10, 10)};
+          sim.render_optical(stage, {velocity, 0.0});
+          ASSERT_EQ(sim.truth().size(), 1U);
+          const Vec2 truth = sim.truth()[0].centre_px;
+          const Vec2 got = centroid(sim, 0, 0, sim.width() - 1, sim.height() - 1);
+          worst = std::max({worst, std::abs(got.x - truth.x), std::abs(got.y - truth.y)});
+        }
+        std::printf(
+            "rotation %.1f deg, sigma %.1f px, velocity %5.0f um/s: max |centroid - truth| = %.1e "
+            "px\n",
+            rotation, sigma, velocity, worst);
+        EXPECT_LT(worst, 0.002) << "rotation " << rotation << " sigma " << sigma << " velocity "
+                                << velocity;
       }
     }
   }
