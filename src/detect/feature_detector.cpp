@@ -63,6 +63,7 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
   for (auto* v : {&s_, &t_, &sums_, &lengths_, &outside_, &substrate_, &feature_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
+  grey_.resize(5 * n);
 }
 
 namespace {
@@ -120,6 +121,25 @@ struct LevelFit {
   }
 };
 
+// The same sums in integers (positions and grey levels are integers), exact in any order.
+struct LevelSums {
+  std::int64_t n = 0, s = 0, ss = 0, v = 0, sv = 0;
+  void add(int at, double value) noexcept { add_pair_of(1, at, static_cast<int>(value)); }
+  void add_pair(int at, int value_sum) noexcept { add_pair_of(2, at, value_sum); }
+  void add_pair_of(int count, int at, int value_sum) noexcept {
+    const std::int64_t a = at;
+    n += count;
+    s += count * a;
+    ss += count * a * a;
+    v += value_sum;
+    sv += a * value_sum;
+  }
+  [[nodiscard]] LevelFit fit() const noexcept {
+    return {static_cast<double>(n), static_cast<double>(s), static_cast<double>(ss),
+            static_cast<double>(v), static_cast<double>(sv)};
+  }
+};
+
 struct FeatureFit {
   std::array<EdgeLine, 4> lines;
   std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
@@ -132,7 +152,8 @@ class EdgeFitter {
              DetectorWorkspace& ws, std::vector<double>& s, std::vector<double>& t,
              std::vector<double>& sums, std::vector<double>& lengths, std::vector<double>& outside,
              std::vector<double>& substrate, std::vector<double>& feature,
-             std::vector<double>& scratch, std::vector<std::uint8_t>& inlier) noexcept
+             std::vector<double>& scratch, std::vector<std::uint8_t>& inlier,
+             std::vector<std::int32_t>& grey) noexcept
       : image_(image),
         config_(config),
         global_(global),
@@ -144,7 +165,8 @@ class EdgeFitter {
         substrate_(substrate),
         feature_(feature),
         scratch_(scratch),
-        inlier_(inlier) {
+        inlier_(inlier),
+        grey_(grey) {
     (void)ws;
   }
 
@@ -186,8 +208,8 @@ class EdgeFitter {
     const double h = config_.edge_window_px;
     const double m = config_.corner_margin_px;
     const std::size_t stride = s_.size() / 4;
-    std::array<LevelFit, 4> substrate_fit{};
-    std::array<LevelFit, 4> feature_fit{};
+    std::array<LevelSums, 4> substrate_sums{};
+    std::array<LevelSums, 4> feature_sums{};
     std::array<std::size_t, 4> counts{};
     for (int e = 0; e < 4; ++e) {
       const auto ue = static_cast<std::size_t>(e);
@@ -219,9 +241,16 @@ class EdgeFitter {
       double* s = s_.data() + stride * ue;
       double* t = t_.data() + stride * ue;
       double* sums = sums_.data() + stride * ue;
-      double* lengths = lengths_.data() + stride * ue;
       double* outside = outside_.data() + stride * ue;
       double* half = substrate_.data() + stride * ue;
+      LevelSums& sub_sums = substrate_sums[ue];
+      LevelSums& fea_sums = feature_sums[ue];
+      if (side.along_x && step == 1 &&
+          dense_row_edge(fit.lines[ue], s_lo, s_hi, side.feature_after, s, t, half, sums, outside,
+                         n, sub_sums, fea_sums)) {
+        counts[ue] = n;
+        continue;
+      }
       for (int k = s_lo; k <= s_hi && n < stride; k += step) {
         const PixelLine line = profile(image_, side.along_x, k);
         const double t0 = fit.lines[ue].at(k);
@@ -229,23 +258,58 @@ class EdgeFitter {
         // then cancel, where filling the missing pixels with the substrate level would not.
         const double hk = std::min({h, t0 + 0.5, line.last + 0.5 - t0});
         if (hk < 0.5) continue;
-        const WindowSum sum = window_sum(line, t0 - hk, t0 + hk);
+        const double lo = t0 - hk;
+        const double hi = t0 + hk;
+        const int u0 = floor_int(lo + 0.5);
+        const int u1 = floor_int(hi + 0.5);
+        // Levels from the two pixels just beyond the window on each side.
+        const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
+        const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
+        const int before = side.feature_after ? ub : uf;  // u0 - 1 but for rounding
+        const int after = side.feature_after ? uf : ub;   // u1 + 1
+        if (hk == h && u1 > u0 && before == u0 - 1 && after == u1 + 1 && u0 - 2 >= line.first &&
+            u1 + 2 <= line.last) {
+          // The whole window and its level pixels inside the image: the same sums as
+          // window_sum() and the level loop below, without their per-pixel checks.
+          const std::uint8_t* p = line.origin + static_cast<std::ptrdiff_t>(u0) * line.step;
+          const double w0 = u0 + 0.5 - lo;
+          const double w1 = hi - (u1 - 0.5);
+          double inside = w0 > 0.0 ? w0 * p[0] : 0.0;
+          int whole = 0;
+          for (int u = 1; u < u1 - u0; ++u) whole += p[u * line.step];
+          inside += whole;
+          if (w1 > 0.0) inside += w1 * p[(u1 - u0) * line.step];
+          const int low_pair = p[-line.step] + p[-2 * line.step];
+          const int high_pair = p[(u1 - u0 + 1) * line.step] + p[(u1 - u0 + 2) * line.step];
+          s[n] = k;
+          t[n] = t0;
+          half[n] = hk;
+          sums[n] = inside;
+          outside[n] = 0.0;
+          ++n;
+          sub_sums.add_pair(k, side.feature_after ? low_pair : high_pair);
+          fea_sums.add_pair(k, side.feature_after ? high_pair : low_pair);
+          continue;
+        }
+        const WindowSum sum = window_sum(line, lo, hi);
         s[n] = k;
         t[n] = t0;
         half[n] = hk;
         sums[n] = sum.inside;
-        lengths[n] = sum.inside_length;
         outside[n] = sum.outside_length;
         ++n;
-        // Levels from the two pixels just beyond the window on each side.
-        const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
-        const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
         for (int j = 0; j < 2; ++j) {
-          if (line.inside(ub + away * j)) substrate_fit[ue].add(k, line.at(ub + away * j));
-          if (line.inside(uf - away * j)) feature_fit[ue].add(k, line.at(uf - away * j));
+          if (line.inside(ub + away * j)) sub_sums.add(k, line.at(ub + away * j));
+          if (line.inside(uf - away * j)) fea_sums.add(k, line.at(uf - away * j));
         }
       }
       counts[ue] = n;
+    }
+    std::array<LevelFit, 4> substrate_fit{};
+    std::array<LevelFit, 4> feature_fit{};
+    for (std::size_t e = 0; e < 4; ++e) {
+      substrate_fit[e] = substrate_sums[e].fit();
+      feature_fit[e] = feature_sums[e].fit();
     }
     for (int e = 0; e < 4; ++e) {
       const auto ue = static_cast<std::size_t>(e);
@@ -267,7 +331,6 @@ class EdgeFitter {
       double* s = s_.data() + stride * ue;
       double* t = t_.data() + stride * ue;
       const double* sums = sums_.data() + stride * ue;
-      const double* lengths = lengths_.data() + stride * ue;
       const double* outside = outside_.data() + stride * ue;
       const double* half = substrate_.data() + stride * ue;
       const LevelFit::Line sub_line =
@@ -283,7 +346,7 @@ class EdgeFitter {
         }
         const double lo = t[i] - half[i];
         const double hi = t[i] + half[i];
-        WindowSum sum{sums[i], lengths[i], outside[i]};
+        WindowSum sum{sums[i], 0.0, outside[i]};
         t[i] = area_edge_position(sum, lo, hi, b, f, side.feature_after);
       }
       fit.first[ue] = static_cast<int>(stride * ue);
@@ -291,6 +354,100 @@ class EdgeFitter {
       fit.lines[ue] = fit_edge_line({s, n}, {t, n}, {inlier_.data(), n}, {scratch_.data(), n});
       if (fit.lines[ue].inliers < 3) return false;
     }
+    return true;
+  }
+
+  // The dense pass over a top or bottom edge whose windows and level pixels all lie inside the
+  // image: the columns are processed a run of constant window rows at a time, row by row, so the
+  // pixel sums run over contiguous memory (and vectorise). The sums are those of the general
+  // per-column path (integers, exact in any order). False if the edge does not qualify.
+  bool dense_row_edge(const EdgeLine& line, int s_lo, int s_hi, bool feature_after, double* s,
+                      double* t, double* half, double* sums, double* outside, std::size_t& n,
+                      LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+    const double h = config_.edge_window_px;
+    const int count = s_hi - s_lo + 1;
+    const std::size_t stride = s_.size() / 4;
+    if (count <= 0 || static_cast<std::size_t>(count) > stride) return false;
+    const double t_first = line.at(s_lo);
+    const double t_last = line.at(s_hi);
+    const double t_min = std::min(t_first, t_last);
+    const double t_max = std::max(t_first, t_last);
+    // Rows u0 - 2 .. u1 + 2 inside the image, with a margin against rounding at the ends.
+    if (!(t_min - h >= 1.5 + 1e-6) || !(t_max + h <= image_.height() - 2.5 - 1e-6)) return false;
+    for (int i = 0; i < count; ++i) {
+      const int k = s_lo + i;
+      s[i] = k;
+      t[i] = line.at(k);
+      half[i] = h;
+      outside[i] = 0.0;
+    }
+    std::int32_t* grey = grey_.data();
+    std::int32_t* first = grey;
+    std::int32_t* whole = grey + stride;
+    std::int32_t* final = grey + 2 * stride;
+    std::int32_t* low = grey + 3 * stride;
+    std::int32_t* high = grey + 4 * stride;
+    for (int i = 0; i < count;) {
+      const int u0 = floor_int(t[i] - h + 0.5);
+      const int u1 = floor_int(t[i] + h + 0.5);
+      int j = i + 1;
+      while (j < count && floor_int(t[j] - h + 0.5) == u0 && floor_int(t[j] + h + 0.5) == u1) ++j;
+      const int length = j - i;
+      const int column = s_lo + i;
+      const auto row = [&](int u) { return image_.row(u) + column; };
+      {
+        const std::uint8_t* r0 = row(u0);
+        const std::uint8_t* r1 = row(u1);
+        const std::uint8_t* b1 = row(u0 - 1);
+        const std::uint8_t* b2 = row(u0 - 2);
+        const std::uint8_t* a1 = row(u1 + 1);
+        const std::uint8_t* a2 = row(u1 + 2);
+        for (int q = 0; q < length; ++q) {
+          first[i + q] = r0[q];
+          final[i + q] = r1[q];
+          low[i + q] = b1[q] + b2[q];
+          high[i + q] = a1[q] + a2[q];
+          whole[i + q] = 0;
+        }
+      }
+      for (int u = u0 + 1; u < u1; ++u) {
+        const std::uint8_t* r = row(u);
+        for (int q = 0; q < length; ++q) whole[i + q] += r[q];
+      }
+      const double b0 = u0 + 0.5;
+      const double b1 = u1 - 0.5;
+      for (int q = i; q < j; ++q) {
+        const double lo = t[q] - h;
+        const double hi = t[q] + h;
+        const double w0 = b0 - lo;
+        const double w1 = hi - b1;
+        double inside = w0 > 0.0 ? w0 * first[q] : 0.0;
+        inside += whole[q];
+        inside += w1 > 0.0 ? w1 * final[q] : 0.0;
+        sums[q] = inside;
+      }
+      i = j;
+    }
+    std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+    for (int i = 0; i < count; ++i) {
+      const std::int64_t k = s_lo + i;
+      low_sum += low[i];
+      low_moment += k * low[i];
+      high_sum += high[i];
+      high_moment += k * high[i];
+    }
+    // Σk and Σk² over the columns, each counted twice (two level pixels per column).
+    std::int64_t ks = 0, kss = 0;
+    for (std::int64_t k = s_lo; k <= s_hi; ++k) {
+      ks += k;
+      kss += k * k;
+    }
+    LevelSums low_sums{2 * count, 2 * ks, 2 * kss, low_sum, low_moment};
+    LevelSums high_sums{2 * count, 2 * ks, 2 * kss, high_sum, high_moment};
+    // Feature below (+t): the substrate lies before the window (lower rows).
+    sub_sums = feature_after ? low_sums : high_sums;
+    fea_sums = feature_after ? high_sums : low_sums;
+    n = static_cast<std::size_t>(count);
     return true;
   }
 
@@ -317,6 +474,7 @@ class EdgeFitter {
   std::vector<double>& feature_;
   std::vector<double>& scratch_;
   std::vector<std::uint8_t>& inlier_;
+  std::vector<std::int32_t>& grey_;
 };
 
 int median(std::span<int> values) noexcept {
@@ -413,7 +571,7 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
   const Levels global{bright ? ws.otsu_.mean_below : ws.otsu_.mean_above,
                       bright ? ws.otsu_.mean_above : ws.otsu_.mean_below, bright};
   EdgeFitter fitter(image, config, global, ws, ws.s_, ws.t_, ws.sums_, ws.lengths_, ws.outside_,
-                    ws.substrate_, ws.feature_, ws.scratch_, ws.inlier_);
+                    ws.substrate_, ws.feature_, ws.scratch_, ws.inlier_, ws.grey_);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;
