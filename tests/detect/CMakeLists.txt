@@ -3,3 +3,5 @@ kiloservo_add_test(detect_tests
           feature_detector_test.cpp detection_format_test.cpp detect_command_test.cpp
   DEPS kiloservo::detect kiloservo::sim kiloservo::io nlohmann_json::nlohmann_json)
 add_dependencies(detect_tests kiloservo_cli)
+kiloservo_add_test(tracking_detector_tests SOURCES tracking_detector_test.cpp
+  DEPS kiloservo::detect kiloservo::sim)

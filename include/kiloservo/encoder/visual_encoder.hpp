@@ -1,0 +1,147 @@
+// SPDX-License-Identifier: MIT
+// VisualEncoder: the product as the stage's position encoder.
+//
+// Per frame it takes the detected feature centres (px) and the frame's time stamp (the middle of
+// the exposure) and returns the camera's displacement over the product since the reference
+// frame, in product µm (DESIGN.md: the camera moving +x makes the features move −x in the image),
+// and its velocity.
+//
+// How. Each centre maps through the calibrated camera to a product offset d (µm from the point
+// seen at the principal point). The position is predicted from the last two measurements
+// (constant velocity); predicted position + d is then near a lattice site, whose index is the
+// rounded quotient by the pitch and whose remainder is that feature's prediction error. The
+// median error over the features is the frame's prediction error e; features whose error is
+// farther than `match_gate`·pitch from e are outliers (spurious blobs); missing features (defects)
+// and features entering or leaving the view simply are not there. The position is the least-
+// squares estimate over the matched features: the prediction minus their mean error.
+//
+// The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
+// site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
+// faulted (latched) until home(), whenever that could happen:
+//   overspeed            the predicted motion per frame exceeds `max_motion_fraction` (0.45) of a
+//                        pitch on an axis: the next frames are too close to the ambiguity;
+//   prediction_uncertain the prediction's uncertainty, a_max·τ(τ + dt)/2 + noise (τ the time
+//                        since the last measurement, a_max `max_acceleration_um_s2`), exceeds
+//                        `max_uncertainty_fraction` (0.4) of a pitch (features lost too long);
+//   implausible_motion   the measured prediction error exceeds that uncertainty: the stage moved
+//                        in a way the acceleration bound excludes, possibly by a whole pitch.
+// Until the velocity is known (the frame after the reference, unless home() was given it) the
+// plausible error is the overspeed limit. A frame with fewer than `min_features` matched features
+// returns too_few_features and coasts on the prediction (not latched: the uncertainty check
+// bounds how long). Only `ok` positions are measurements.
+//
+// Real-time contract: create() validates and allocates; step() is noexcept, allocates nothing
+// and takes time linear in the number of centres.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "kiloservo/calib/telecentric_camera.hpp"
+#include "kiloservo/core/expected.hpp"
+#include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
+
+namespace kiloservo::encoder {
+
+struct EncoderConfig {
+  double pitch_x_um = 240.0;
+  double pitch_y_um = 115.0;
+  int min_features = 3;
+  int max_features = 1024;                // centres beyond this many are ignored
+  double match_gate = 0.15;               // outlier gate, fraction of the pitch
+  double max_motion_fraction = 0.45;      // overspeed: predicted motion per frame / pitch
+  double max_uncertainty_fraction = 0.4;  // prediction uncertainty / pitch
+  double max_acceleration_um_s2 = 1e7;    // 10 m/s²: bounds the plausible prediction error
+  double position_noise_um = 1.0;         // added to the plausible prediction error
+};
+
+// Every violation, one line each: "encoder: pitch_x_um = 0: must be > 0".
+Error validate(const EncoderConfig& config);
+
+enum class EncoderStatus : std::uint8_t {
+  ok,
+  not_referenced,        // no reference frame yet (too few features to set the origin)
+  too_few_features,      // position predicted, not measured
+  overspeed,             // latched
+  prediction_uncertain,  // latched
+  implausible_motion,    // latched
+  lost,                  // a latched fault earlier: home() again
+  bad_time,              // the time stamp does not increase
+};
+inline constexpr std::size_t kEncoderStatusCount = 8;
+
+// "ok", "overspeed", ...: the names `kiloservo encode` prints.
+const char* to_string(EncoderStatus status) noexcept;
+
+struct EncoderOutput {
+  Vec2 position_um;  // measured when ok, else predicted
+  Vec2 velocity_um_s;
+  double t_s = 0.0;
+  int matched = 0;               // features used
+  int outliers = 0;              // centres off the lattice
+  Vec2 prediction_error_um;      // e: measured minus predicted, before the update
+  double residual_rms_um = 0.0;  // matched features about their mean
+  EncoderStatus status = EncoderStatus::not_referenced;
+};
+
+class VisualEncoder {
+ public:
+  static Expected<VisualEncoder> create(const EncoderConfig& config,
+                                        const calib::TelecentricCamera& camera);
+
+  // The next frame becomes the reference, at `position_um`; with `velocity_um_s` if known.
+  void home(Vec2 position_um = {}) noexcept;
+  void home(Vec2 position_um, Vec2 velocity_um_s) noexcept;
+
+  EncoderStatus step(std::span<const Vec2> centres_px, double t_s) noexcept;
+  EncoderStatus step(std::span<const detect::Feature> features, double t_s) noexcept;
+
+  [[nodiscard]] const EncoderOutput& output() const noexcept { return out_; }
+  [[nodiscard]] bool referenced() const noexcept { return referenced_; }
+  [[nodiscard]] bool faulted() const noexcept { return latched_; }
+  // The predicted stage position at time t_s (the last measurement when no velocity is known).
+  [[nodiscard]] Vec2 predict_um(double t_s) const noexcept;
+  // How far the features are predicted to move in the image from the last frame to t_s.
+  [[nodiscard]] Vec2 predicted_image_shift_px(double t_s) const noexcept;
+  // Frames per status since construction.
+  [[nodiscard]] const std::array<std::uint64_t, kEncoderStatusCount>& counts() const noexcept {
+    return counts_;
+  }
+  [[nodiscard]] const EncoderConfig& config() const noexcept { return config_; }
+  [[nodiscard]] const calib::TelecentricCamera& camera() const noexcept { return camera_; }
+
+ private:
+  VisualEncoder(const EncoderConfig& config, const calib::TelecentricCamera& camera);
+  EncoderStatus finish(EncoderStatus status) noexcept;
+  EncoderStatus reference(std::size_t n) noexcept;
+  EncoderStatus measure_prepared(std::size_t n, double t_s) noexcept;
+  int match(std::size_t n, Vec2 predicted, Vec2& mean_error, double& rms) noexcept;
+
+  EncoderConfig config_;
+  calib::TelecentricCamera camera_;
+  Vec2 pitch_um_;
+  // Per-centre scratch.
+  std::vector<Vec2> offset_um_;  // d: product offset of each centre
+  std::vector<Vec2> error_um_;   // r: its lattice remainder
+  std::vector<double> sort_;     // median scratch
+  bool referenced_ = false;
+  bool latched_ = false;
+  bool velocity_known_ = false;
+  Vec2 home_um_;
+  Vec2 home_velocity_um_s_;
+  bool home_velocity_known_ = false;
+  Vec2 lattice_offset_um_;  // stage = site·pitch − d + lattice_offset
+  Vec2 last_um_;            // last measurement and its time
+  double last_t_s_ = 0.0;
+  double last_dt_s_ = 0.0;  // between the last two measurements
+  Vec2 velocity_um_s_;
+  double previous_t_s_ = 0.0;  // the last frame's time stamp, measured or not
+  Vec2 previous_um_;           // the last frame's position, measured or predicted
+  EncoderOutput out_;
+  std::array<std::uint64_t, kEncoderStatusCount> counts_{};
+};
+
+}  // namespace kiloservo::encoder

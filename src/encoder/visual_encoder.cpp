@@ -1,0 +1,259 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/encoder/visual_encoder.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "kiloservo/io/config_schema.hpp"
+
+namespace kiloservo::encoder {
+namespace {
+
+// The remainder of v modulo p, in [-p/2, p/2).
+double remainder_of(double v, double p) noexcept { return v - std::floor(v / p + 0.5) * p; }
+
+double median(std::span<double> values) noexcept {
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+}  // namespace
+
+const char* to_string(EncoderStatus status) noexcept {
+  switch (status) {
+    case EncoderStatus::ok:
+      return "ok";
+    case EncoderStatus::not_referenced:
+      return "not_referenced";
+    case EncoderStatus::too_few_features:
+      return "too_few_features";
+    case EncoderStatus::overspeed:
+      return "overspeed";
+    case EncoderStatus::prediction_uncertain:
+      return "prediction_uncertain";
+    case EncoderStatus::implausible_motion:
+      return "implausible_motion";
+    case EncoderStatus::lost:
+      return "lost";
+    case EncoderStatus::bad_time:
+      return "bad_time";
+  }
+  return "unknown";
+}
+
+Error validate(const EncoderConfig& c) {
+  Error errors;
+  const auto check = [&errors](const char* name, double value, double lo, double hi,
+                               const char* rule) {
+    if (!(value >= lo && value <= hi)) {
+      errors.add(std::string("encoder: ") + name + " = " + io::format_number(value) + ": " + rule);
+    }
+  };
+  check("pitch_x_um", c.pitch_x_um, 1e-6, 1e9, "must be > 0");
+  check("pitch_y_um", c.pitch_y_um, 1e-6, 1e9, "must be > 0");
+  check("min_features", c.min_features, 1, 1 << 20, "must be in [1, 1048576]");
+  check("max_features", c.max_features, std::max(c.min_features, 1), 1 << 20,
+        "must be in [min_features, 1048576]");
+  check("match_gate", c.match_gate, 0.01, 0.5, "must be in [0.01, 0.5]");
+  check("max_motion_fraction", c.max_motion_fraction, 0.01, 0.5, "must be in [0.01, 0.5]");
+  check("max_uncertainty_fraction", c.max_uncertainty_fraction, 0.01, 0.5,
+        "must be in [0.01, 0.5]");
+  check("max_acceleration_um_s2", c.max_acceleration_um_s2, 0, 1e12, "must be in [0, 1e12]");
+  check("position_noise_um", c.position_noise_um, 0, 1e6, "must be in [0, 1e6]");
+  return errors;
+}
+
+Expected<VisualEncoder> VisualEncoder::create(const EncoderConfig& config,
+                                              const calib::TelecentricCamera& camera) {
+  if (Error e = validate(config); !e.empty()) return e;
+  return VisualEncoder(config, camera);
+}
+
+VisualEncoder::VisualEncoder(const EncoderConfig& config, const calib::TelecentricCamera& camera)
+    : config_(config),
+      camera_(camera),
+      pitch_um_{config.pitch_x_um, config.pitch_y_um},
+      offset_um_(static_cast<std::size_t>(config.max_features)),
+      error_um_(static_cast<std::size_t>(config.max_features)),
+      sort_(static_cast<std::size_t>(config.max_features)) {}
+
+void VisualEncoder::home(Vec2 position_um) noexcept {
+  referenced_ = false;
+  latched_ = false;
+  velocity_known_ = false;
+  home_um_ = position_um;
+  home_velocity_um_s_ = {};
+  home_velocity_known_ = false;
+}
+
+void VisualEncoder::home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
+  home(position_um);
+  home_velocity_um_s_ = velocity_um_s;
+  home_velocity_known_ = true;
+}
+
+Vec2 VisualEncoder::predict_um(double t_s) const noexcept {
+  if (!referenced_) return home_um_;
+  if (!velocity_known_) return last_um_;
+  return last_um_ + (t_s - last_t_s_) * velocity_um_s_;
+}
+
+Vec2 VisualEncoder::predicted_image_shift_px(double t_s) const noexcept {
+  if (!referenced_) return {};
+  // The camera moving +d over the product moves the features by −A·d in the image.
+  return camera_.product_to_image() * (previous_um_ - predict_um(t_s));
+}
+
+EncoderStatus VisualEncoder::finish(EncoderStatus status) noexcept {
+  out_.status = status;
+  ++counts_[static_cast<std::size_t>(status)];
+  return status;
+}
+
+EncoderStatus VisualEncoder::step(std::span<const detect::Feature> features, double t_s) noexcept {
+  const std::size_t n = std::min(features.size(), offset_um_.size());
+  for (std::size_t k = 0; k < n; ++k) offset_um_[k] = camera_.to_product(features[k].centre_px);
+  out_.t_s = t_s;
+  out_.matched = 0;
+  out_.outliers = 0;
+  return referenced_ ? measure_prepared(n, t_s) : reference(n);
+}
+
+EncoderStatus VisualEncoder::step(std::span<const Vec2> centres_px, double t_s) noexcept {
+  const std::size_t n = std::min(centres_px.size(), offset_um_.size());
+  for (std::size_t k = 0; k < n; ++k) offset_um_[k] = camera_.to_product(centres_px[k]);
+  out_.t_s = t_s;
+  out_.matched = 0;
+  out_.outliers = 0;
+  return referenced_ ? measure_prepared(n, t_s) : reference(n);
+}
+
+// Robust lattice fit of offset_um_[0, n) around `predicted`: e (median remainder) and the
+// inliers' mean remainder; returns the inlier count.
+int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double& rms) noexcept {
+  for (std::size_t k = 0; k < n; ++k) {
+    const Vec2 l = predicted + offset_um_[k] - lattice_offset_um_;
+    error_um_[k] = {remainder_of(l.x, pitch_um_.x), remainder_of(l.y, pitch_um_.y)};
+  }
+  Vec2 e;
+  for (int axis = 0; axis < 2; ++axis) {
+    for (std::size_t k = 0; k < n; ++k) sort_[k] = axis == 0 ? error_um_[k].x : error_um_[k].y;
+    const double m = median({sort_.data(), n});
+    const double p = axis == 0 ? pitch_um_.x : pitch_um_.y;
+    // Remainders that wrapped around ±p/2 rejoin the median's side.
+    for (std::size_t k = 0; k < n; ++k) {
+      double& r = axis == 0 ? error_um_[k].x : error_um_[k].y;
+      r = m + remainder_of(r - m, p);
+    }
+    (axis == 0 ? e.x : e.y) = m;
+  }
+  const Vec2 gate = config_.match_gate * pitch_um_;
+  Vec2 sum;
+  int count = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const Vec2 d = error_um_[k] - e;
+    if (std::abs(d.x) > gate.x || std::abs(d.y) > gate.y) continue;
+    sum += error_um_[k];
+    ++count;
+  }
+  out_.outliers = static_cast<int>(n) - count;
+  if (count == 0) return 0;
+  mean_error = (1.0 / count) * sum;
+  double ss = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const Vec2 d = error_um_[k] - e;
+    if (std::abs(d.x) > gate.x || std::abs(d.y) > gate.y) continue;
+    const Vec2 f = error_um_[k] - mean_error;
+    ss += dot(f, f);
+  }
+  rms = std::sqrt(ss / count);
+  return count;
+}
+
+EncoderStatus VisualEncoder::reference(std::size_t n) noexcept {
+  out_.position_um = home_um_;
+  out_.velocity_um_s = home_velocity_um_s_;
+  if (n < static_cast<std::size_t>(config_.min_features))
+    return finish(EncoderStatus::not_referenced);
+  // The lattice anchored at the centre nearest the principal point.
+  std::size_t anchor = 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    if (dot(offset_um_[k], offset_um_[k]) < dot(offset_um_[anchor], offset_um_[anchor])) anchor = k;
+  }
+  lattice_offset_um_ = home_um_ + offset_um_[anchor];
+  Vec2 mean_error;
+  double rms = 0.0;
+  const int matched = match(n, home_um_, mean_error, rms);
+  if (matched < config_.min_features) return finish(EncoderStatus::not_referenced);
+  lattice_offset_um_ += mean_error;  // the reference frame has zero mean remainder
+  referenced_ = true;
+  latched_ = false;
+  velocity_known_ = home_velocity_known_;
+  velocity_um_s_ = home_velocity_um_s_;
+  last_um_ = previous_um_ = home_um_;
+  last_t_s_ = previous_t_s_ = out_.t_s;
+  last_dt_s_ = 0.0;
+  out_.matched = matched;
+  out_.prediction_error_um = {};
+  out_.residual_rms_um = rms;
+  return finish(EncoderStatus::ok);
+}
+
+EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcept {
+  if (!(t_s > previous_t_s_) || !std::isfinite(t_s)) {
+    out_.t_s = previous_t_s_;
+    return finish(EncoderStatus::bad_time);
+  }
+  const Vec2 predicted = predict_um(t_s);
+  const double frame_dt = t_s - previous_t_s_;
+  previous_t_s_ = t_s;
+  previous_um_ = predicted;
+  out_.position_um = predicted;
+  out_.velocity_um_s = velocity_um_s_;
+  out_.prediction_error_um = {};
+  if (latched_) return finish(EncoderStatus::lost);
+  const auto latch = [this](EncoderStatus s) {
+    latched_ = true;
+    return finish(s);
+  };
+  // The plausible prediction error per axis.
+  Vec2 plausible = config_.max_motion_fraction * pitch_um_;
+  if (velocity_known_) {
+    const Vec2 motion = frame_dt * velocity_um_s_;
+    if (std::abs(motion.x) > config_.max_motion_fraction * pitch_um_.x ||
+        std::abs(motion.y) > config_.max_motion_fraction * pitch_um_.y) {
+      return latch(EncoderStatus::overspeed);
+    }
+    const double tau = t_s - last_t_s_;
+    const double u =
+        0.5 * config_.max_acceleration_um_s2 * tau * (tau + last_dt_s_) + config_.position_noise_um;
+    if (u > config_.max_uncertainty_fraction * std::min(pitch_um_.x, pitch_um_.y)) {
+      return latch(EncoderStatus::prediction_uncertain);
+    }
+    plausible = {u, u};
+  }
+  Vec2 mean_error;
+  double rms = 0.0;
+  const int matched = match(n, predicted, mean_error, rms);
+  if (matched < config_.min_features) return finish(EncoderStatus::too_few_features);
+  out_.prediction_error_um = -1.0 * mean_error;
+  if (std::abs(mean_error.x) > plausible.x || std::abs(mean_error.y) > plausible.y) {
+    return latch(EncoderStatus::implausible_motion);
+  }
+  const Vec2 measured = predicted - mean_error;
+  const double tau = t_s - last_t_s_;
+  velocity_um_s_ = (1.0 / tau) * (measured - last_um_);
+  velocity_known_ = true;
+  last_dt_s_ = tau;
+  last_um_ = previous_um_ = measured;
+  last_t_s_ = t_s;
+  out_.position_um = measured;
+  out_.velocity_um_s = velocity_um_s_;
+  out_.matched = matched;
+  out_.residual_rms_um = rms;
+  return finish(EncoderStatus::ok);
+}
+
+}  // namespace kiloservo::encoder

@@ -1,0 +1,109 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/tracking_detector.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "allocation_counter.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+
+namespace kiloservo::detect {
+namespace {
+
+// Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
+TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
+  const sim::SceneConfig scene;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  TrackingConfig config;
+  TrackingWorkspace ws(config, image.width(), image.height());
+  DetectorWorkspace full(config.detector, image.width(), image.height());
+  const Vec2 v_um_s{20000.0, 3000.0};
+  double sum_sq = 0.0, worst = 0.0, truth_sq = 0.0;
+  int n = 0, tracked = 0, entering = 0, different = 0;
+  for (int k = 0; k < 200; ++k) {
+    const Vec2 stage = 1e-3 * k * v_um_s;
+    ASSERT_EQ(simulator->render(stage, v_um_s, static_cast<std::uint64_t>(k), image.view()),
+              sim::RenderStatus::ok);
+    const Vec2 shift = k == 0 ? Vec2{} : -1e-3 / 3.08 * v_um_s;
+    const TrackStatus status = track(image.view(), shift, config, ws);
+    ASSERT_NE(status, TrackStatus::detect_failed);
+    tracked += status == TrackStatus::tracked;
+    entering += ws.fallback_reason() == FallbackReason::feature_entering;
+    ASSERT_EQ(detect(image.view(), config.detector, full), DetectStatus::ok);
+    for (const Feature& f : ws.features()) {
+      double best = 1e9;
+      for (const Feature& g : full.features())
+        best = std::min(best, norm(f.centre_px - g.centre_px));
+      ASSERT_LT(best, 0.5) << "frame " << k << ": a tracked feature the full detection lacks";
+      sum_sq += best * best;
+      worst = std::max(worst, best);
+      double to_truth = 1e9;
+      for (const auto& t : simulator->truth())
+        to_truth = std::min(to_truth, norm(f.centre_px - t.centre_px));
+      truth_sq += to_truth * to_truth;
+      ++n;
+    }
+    // The sets differ only for a frame or two while a row enters or leaves.
+    if (ws.features().size() != full.features().size()) {
+      ++different;
+      std::printf("frame %d: %zu tracked, %zu by full detection\n", k, ws.features().size(),
+                  full.features().size());
+    }
+  }
+  EXPECT_LE(different, 5);
+  const double rms = std::sqrt(sum_sq / n);
+  EXPECT_LT(rms, 0.01);
+  EXPECT_LT(worst, 0.05);
+  EXPECT_LT(std::sqrt(truth_sq / n), 0.04);
+  EXPECT_GT(tracked, 150);
+  EXPECT_GT(entering, 0);
+}
+
+TEST(TrackingDetector, AWrongPredictionFallsBackToAFullDetection) {
+  const sim::SceneConfig scene;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  TrackingConfig config;
+  TrackingWorkspace ws(config, image.width(), image.height());
+  ASSERT_EQ(simulator->render({}, {}, 0, image.view()), sim::RenderStatus::ok);
+  EXPECT_EQ(track(image.view(), {}, config, ws), TrackStatus::full_detection);
+  ASSERT_EQ(simulator->render({6.0, 0.0}, {}, 1, image.view()), sim::RenderStatus::ok);
+  EXPECT_EQ(track(image.view(), {-2.0 / 3.08, 0.0}, config, ws), TrackStatus::tracked);
+  ASSERT_EQ(simulator->render({18.0, 0.0}, {}, 2, image.view()), sim::RenderStatus::ok);
+  // Predicted +2 px, actual −3.9 px.
+  EXPECT_EQ(track(image.view(), {2.0, 0.0}, config, ws), TrackStatus::full_detection);
+  EXPECT_NE(ws.fallback_reason(), FallbackReason::none);
+  EXPECT_EQ(ws.features().size(), simulator->truth().size());
+}
+
+TEST(TrackingDetector, TrackingAllocatesNothing) {
+  const sim::SceneConfig scene;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  TrackingConfig config;
+  TrackingWorkspace ws(config, image.width(), image.height());
+  for (int k = 0; k < 40; ++k) {
+    ASSERT_EQ(simulator->render({20.0 * k, 0.0}, {}, static_cast<std::uint64_t>(k), image.view()),
+              sim::RenderStatus::ok);
+    testing::AllocationCounter counter;
+    (void)track(image.view(), {k == 0 ? 0.0 : -20.0 / 3.08, 0.0}, config, ws);
+    EXPECT_EQ(counter.count(), 0u);
+  }
+}
+
+TEST(TrackingDetector, ConfigViolationsAreReported) {
+  TrackingConfig config;
+  config.max_shift_error_px = 0;
+  config.lattice_y_px = config.lattice_x_px;
+  const Error e = validate(config);
+  EXPECT_EQ(e.messages().size(), 2u) << e.what();
+}
+
+}  // namespace
+}  // namespace kiloservo::detect

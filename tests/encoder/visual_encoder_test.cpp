@@ -1,0 +1,231 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/encoder/visual_encoder.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "allocation_counter.hpp"
+#include "kiloservo/encoder/frame_encoder.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+#include "rendered_sequence.hpp"
+
+namespace kiloservo::encoder {
+namespace {
+
+using testing::StageSample;
+
+calib::TelecentricCamera camera_of(const sim::SceneConfig& scene) {
+  auto camera = calib::TelecentricCamera::create(sim::camera_params(scene.camera));
+  EXPECT_TRUE(camera);
+  return *camera;
+}
+
+struct RunResult {
+  double rms_um = 0.0;
+  double max_um = 0.0;  // over frames reported ok
+  std::size_t ok = 0;
+  std::size_t frames = 0;
+  std::size_t tracked = 0;
+  std::vector<EncoderStatus> statuses;
+  std::vector<double> errors_um;  // |reported − truth| per frame (ok or not)
+};
+
+// Runs the frame encoder over `frames` frames; the first frame is the origin.
+RunResult run(const sim::SceneConfig& scene, std::function<StageSample(double)> motion,
+              std::size_t frames, FrameEncoderConfig config = {}) {
+  config.encoder.pitch_x_um = scene.pattern.pitch_x_um;
+  config.encoder.pitch_y_um = scene.pattern.pitch_y_um;
+  auto simulator = sim::CameraSimulator::create(scene);
+  EXPECT_TRUE(simulator);
+  auto fe =
+      FrameEncoder::create(config, camera_of(scene), scene.camera.width_px, scene.camera.height_px);
+  EXPECT_TRUE(fe) << (fe ? "" : fe.error().what());
+  testing::RenderedSequence sequence(*simulator, std::move(motion));
+  RunResult r;
+  Vec2 origin;
+  double sum_sq = 0.0;
+  for (std::size_t k = 0; k < frames; ++k) {
+    const StageSample truth = sequence.render(k);
+    if (k == 0) origin = truth.position_um;
+    const EncoderStatus status = fe->step(sequence.image().view(), sequence.time(k));
+    r.statuses.push_back(status);
+    const double e = norm(fe->encoder().output().position_um - (truth.position_um - origin));
+    r.errors_um.push_back(e);
+    if (fe->track_status() == detect::TrackStatus::tracked) ++r.tracked;
+    if (status == EncoderStatus::ok) {
+      ++r.ok;
+      sum_sq += e * e;
+      r.max_um = std::max(r.max_um, e);
+    }
+  }
+  r.frames = frames;
+  r.rms_um = r.ok > 0 ? std::sqrt(sum_sq / static_cast<double>(r.ok)) : 0.0;
+  return r;
+}
+
+TEST(VisualEncoder, At20MillimetresPerSecondThePositionErrorIsBelowFiveHundredthsOfAMicrometre) {
+  const sim::SceneConfig scene;  // 100 µs exposure: 2 µm of motion blur
+  const RunResult r = run(scene, testing::constant_velocity({3.0, 1.0}, {20000.0, 0.0}), 400);
+  EXPECT_EQ(r.ok, r.frames);
+  EXPECT_LE(r.rms_um, 0.05);
+  EXPECT_LT(r.max_um, 0.2);
+  EXPECT_GT(r.tracked, r.frames / 2);
+}
+
+TEST(VisualEncoder, At100MillimetresPerSecondItDoesNotSlip) {
+  const sim::SceneConfig scene;
+  const RunResult r = run(scene, testing::constant_velocity({0.0, 0.0}, {100000.0, 0.0}), 400);
+  EXPECT_EQ(r.ok, r.frames);
+  EXPECT_LT(r.max_um, 1.0);  // a slip is a whole pitch, 240 µm
+}
+
+TEST(VisualEncoder, DiagonalMotionAcrossRowsDoesNotSlip) {
+  const sim::SceneConfig scene;
+  const RunResult r = run(scene, testing::constant_velocity({0.0, 0.0}, {15000.0, 9000.0}), 400);
+  EXPECT_EQ(r.ok, r.frames);
+  EXPECT_LT(r.max_um, 1.0);
+}
+
+TEST(VisualEncoder, TwoPercentMissingFeaturesNeverSlipOverTenThousandFrames) {
+  sim::SceneConfig scene;
+  scene.pattern.missing_fraction = 0.02;
+  scene.pattern.seed = 77;
+  SCOPED_TRACE("pattern seed 77");
+  const RunResult r = run(scene, testing::constant_velocity({0.0, 0.0}, {20000.0, 0.0}), 10000);
+  EXPECT_EQ(r.ok, r.frames);
+  EXPECT_LT(r.max_um, 1.0);
+}
+
+// Accelerating along y from rest at 5 m/s² through half a pitch per frame (57.5 µm/frame at
+// 57.5 mm/s): the overspeed fault comes no later than the first frame that moved half a pitch,
+// and no wrong position is ever reported as ok.
+TEST(VisualEncoder, BeyondHalfAPitchPerFrameReportsAFaultNeverAWrongPosition) {
+  const sim::SceneConfig scene;
+  const double a = 5e6;  // µm/s²
+  const auto motion = [a](double t) { return StageSample{{0.0, 0.5 * a * t * t}, {0.0, a * t}}; };
+  const RunResult r = run(scene, motion, 30);
+  bool faulted = false;
+  std::size_t first_fault = r.frames;
+  for (std::size_t k = 0; k < r.frames; ++k) {
+    if (r.statuses[k] == EncoderStatus::ok) {
+      EXPECT_FALSE(faulted) << "frame " << k << " ok after a fault";
+      EXPECT_LT(r.errors_um[k], 1.0) << "frame " << k;
+    } else if (!faulted) {
+      faulted = true;
+      first_fault = k;
+      EXPECT_EQ(r.statuses[k], EncoderStatus::overspeed) << to_string(r.statuses[k]);
+    }
+  }
+  ASSERT_TRUE(faulted);
+  // No frame reached over more than half a pitch of motion from the one before was ok.
+  const auto y = [a](double k) { return 0.5 * a * (k * 1e-3) * (k * 1e-3); };
+  const auto k = static_cast<double>(first_fault);
+  EXPECT_LE(y(k) - y(k - 1), 0.5 * 115.0 + 1e-9);
+}
+
+TEST(VisualEncoder, AJumpOfMoreThanHalfAPitchIsImplausibleMotionNotASlip) {
+  const sim::SceneConfig scene;
+  const auto motion = [](double t) {
+    return StageSample{{t < 0.0105 ? 0.0 : 0.6 * 240.0, 0.0}, {}};
+  };
+  const RunResult r = run(scene, motion, 20);
+  for (std::size_t k = 0; k <= 10; ++k) EXPECT_EQ(r.statuses[k], EncoderStatus::ok) << k;
+  EXPECT_EQ(r.statuses[11], EncoderStatus::implausible_motion);
+  for (std::size_t k = 12; k < r.frames; ++k) EXPECT_EQ(r.statuses[k], EncoderStatus::lost) << k;
+}
+
+// From exact centres: the encoder alone.
+struct Lattice {
+  sim::SceneConfig scene;
+  calib::TelecentricCamera camera = camera_of(scene);
+  std::vector<Vec2> centres(Vec2 stage_um) const {
+    std::vector<Vec2> out;
+    for (int i = -2; i < 6; ++i) {
+      for (int j = -1; j < 2; ++j) {
+        const Vec2 p{scene.pattern.offset_x_um + i * 240.0, scene.pattern.offset_y_um + j * 115.0};
+        const Vec2 u = camera.to_image(p - stage_um);
+        if (u.x > 40 && u.x < 579 && u.y > 13 && u.y < 62) out.push_back(u);
+      }
+    }
+    return out;
+  }
+};
+
+TEST(VisualEncoder, HomeSetsTheOriginAndASpuriousBlobIsAnOutlier) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  enc->home({1000.0, -50.0});
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  EXPECT_NEAR(enc->output().position_um.x, 1000.0, 1e-9);
+  EXPECT_NEAR(enc->output().position_um.y, -50.0, 1e-9);
+  auto centres = lattice.centres({12.0, 3.0});
+  centres.push_back(centres[2] + Vec2{20.0, 9.0});
+  ASSERT_EQ(enc->step(centres, 0.001), EncoderStatus::ok);
+  EXPECT_EQ(enc->output().outliers, 1);
+  EXPECT_NEAR(enc->output().position_um.x, 1012.0, 1e-6);
+  EXPECT_NEAR(enc->output().position_um.y, -47.0, 1e-6);
+  EXPECT_NEAR(enc->output().velocity_um_s.x, 12000.0, 1e-3);
+}
+
+TEST(VisualEncoder, FewFeaturesCoastThenFaultWhenThePredictionIsTooUncertain) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  ASSERT_EQ(enc->step(lattice.centres({10, 0}), 0.001), EncoderStatus::ok);
+  const std::vector<Vec2> all = lattice.centres({20, 0});
+  const std::vector<Vec2> two(all.begin(), all.begin() + 2);
+  EXPECT_EQ(enc->step(two, 0.002), EncoderStatus::too_few_features);
+  EXPECT_NEAR(enc->output().position_um.x, 20.0, 1e-6);  // predicted
+  EXPECT_EQ(enc->step(lattice.centres({30, 0}), 0.003), EncoderStatus::ok);
+  EXPECT_NEAR(enc->output().position_um.x, 30.0, 1e-6);
+  EncoderStatus s = EncoderStatus::ok;
+  for (int k = 4; k < 20 && s != EncoderStatus::prediction_uncertain; ++k) {
+    s = enc->step(std::span<const Vec2>{}, 0.001 * k);
+  }
+  EXPECT_EQ(s, EncoderStatus::prediction_uncertain);
+  EXPECT_TRUE(enc->faulted());
+  EXPECT_EQ(enc->step(lattice.centres({200, 0}), 0.5), EncoderStatus::lost);
+  enc->home();
+  EXPECT_EQ(enc->step(lattice.centres({200, 0}), 0.6), EncoderStatus::ok);
+}
+
+TEST(VisualEncoder, ATimeStampThatDoesNotIncreaseIsRejected) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 1.0), EncoderStatus::ok);
+  EXPECT_EQ(enc->step(lattice.centres({0, 0}), 1.0), EncoderStatus::bad_time);
+  EXPECT_EQ(enc->step(lattice.centres({1, 0}), 1.001), EncoderStatus::ok);
+}
+
+TEST(VisualEncoder, StepAllocatesNothing) {
+  const sim::SceneConfig scene;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  auto fe = FrameEncoder::create({}, camera_of(scene), 619, 75);
+  ASSERT_TRUE(fe);
+  testing::RenderedSequence sequence(*simulator, testing::constant_velocity({}, {30000.0, 1000.0}));
+  for (std::uint64_t k = 0; k < 60; ++k) {
+    sequence.render(k);
+    testing::AllocationCounter counter;
+    (void)fe->step(sequence.image().view(), sequence.time(k));
+    EXPECT_EQ(counter.count(), 0u) << "frame " << k;
+  }
+}
+
+TEST(VisualEncoder, EveryConfigViolationIsReported) {
+  EncoderConfig c;
+  c.pitch_x_um = 0;
+  c.match_gate = 0.9;
+  c.min_features = 0;
+  const Error e = validate(c);
+  EXPECT_EQ(e.messages().size(), 3u) << e.what();
+  EXPECT_NE(e.what().find("encoder: pitch_x_um = 0.0: must be > 0"), std::string::npos) << e.what();
+}
+
+}  // namespace
+}  // namespace kiloservo::encoder
