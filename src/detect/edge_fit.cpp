@@ -8,49 +8,60 @@ namespace kiloservo::detect {
 namespace {
 
 // Sums are taken relative to the first point (s and t of an edge are large coordinates with small
-// spreads) in four interleaved accumulators: the sums do not wait on one another, and relative
-// coordinates keep the one-pass normal equations as accurate as the two-pass form.
-constexpr std::size_t kLanes = 4;
+// spreads), so the one-pass normal equations are as accurate as the two-pass form. Two-lane
+// vectors (GCC/Clang vector extensions: SSE2 on x86-64, NEON on AArch64, scalar elsewhere) and
+// independent accumulators keep the sums from waiting on one another.
+using V2 = double __attribute__((vector_size(16)));
+
+inline V2 load2(const double* p) noexcept {
+  V2 v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+inline double lanes(V2 v) noexcept { return v[0] + v[1]; }
 
 struct Sums {
   double n = 0.0, s = 0.0, ss = 0.0, t = 0.0, st = 0.0;
 };
 
-template <bool kAll>
-Sums sums(std::span<const double> s, std::span<const double> t,
-          std::span<const std::uint8_t> inlier, double s0, double t0) noexcept {
-  double n[kLanes] = {}, ds[kLanes] = {}, dss[kLanes] = {}, dt[kLanes] = {}, dst[kLanes] = {};
+Sums sums_all(std::span<const double> s, std::span<const double> t, double s0, double t0) noexcept {
   const std::size_t size = s.size();
+  const V2 vs0 = {s0, s0};
+  const V2 vt0 = {t0, t0};
+  V2 ds = {}, dss = {}, dt = {}, dst = {};
   std::size_t i = 0;
-  for (; i + kLanes <= size; i += kLanes) {
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      const double w = kAll ? 1.0 : static_cast<double>(inlier[i + l]);
-      const double a = s[i + l] - s0;
-      const double b = t[i + l] - t0;
-      n[l] += w;
-      ds[l] += w * a;
-      dss[l] += w * a * a;
-      dt[l] += w * b;
-      dst[l] += w * a * b;
-    }
+  for (; i + 2 <= size; i += 2) {
+    const V2 a = load2(&s[i]) - vs0;
+    const V2 b = load2(&t[i]) - vt0;
+    ds += a;
+    dss += a * a;
+    dt += b;
+    dst += a * b;
   }
+  Sums out{static_cast<double>(size), lanes(ds), lanes(dss), lanes(dt), lanes(dst)};
   for (; i < size; ++i) {
-    const double w = kAll ? 1.0 : static_cast<double>(inlier[i]);
     const double a = s[i] - s0;
     const double b = t[i] - t0;
-    n[0] += w;
-    ds[0] += w * a;
-    dss[0] += w * a * a;
-    dt[0] += w * b;
-    dst[0] += w * a * b;
+    out.s += a;
+    out.ss += a * a;
+    out.t += b;
+    out.st += a * b;
   }
+  return out;
+}
+
+Sums sums_inliers(std::span<const double> s, std::span<const double> t,
+                  std::span<const std::uint8_t> inlier, double s0, double t0) noexcept {
   Sums out;
-  for (std::size_t l = 0; l < kLanes; ++l) {
-    out.n += n[l];
-    out.s += ds[l];
-    out.ss += dss[l];
-    out.t += dt[l];
-    out.st += dst[l];
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const double w = inlier[i];
+    const double a = s[i] - s0;
+    const double b = t[i] - t0;
+    out.n += w;
+    out.s += w * a;
+    out.ss += w * a * a;
+    out.t += w * b;
+    out.st += w * a * b;
   }
   return out;
 }
@@ -60,7 +71,7 @@ bool least_squares(std::span<const double> s, std::span<const double> t,
   if (s.empty()) return false;
   const double s0 = s[0];
   const double t0 = t[0];
-  const Sums sum = all ? sums<true>(s, t, inlier, s0, t0) : sums<false>(s, t, inlier, s0, t0);
+  const Sums sum = all ? sums_all(s, t, s0, t0) : sums_inliers(s, t, inlier, s0, t0);
   if (sum.n < 2.0) return false;
   const double mean_s = sum.s / sum.n;
   const double mean_t = sum.t / sum.n;
@@ -84,27 +95,49 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
   std::fill(inlier.begin(), inlier.end(), std::uint8_t{1});
   if (!least_squares(s, t, inlier, true, line)) return line;
   const double k = options.reject_sigmas * 1.4826;
-  bool all = true;  // every point is an inlier
+  bool all = true;          // every point is an inlier
+  double all_sum_sq = 0.0;  // the residuals' squares while every point is an inlier
   for (int pass = 0; pass < 2; ++pass) {
-    // Residuals of the current inliers (all of them on the first pass).
     std::size_t m = 0;
-    double largest = 0.0;
-    for (std::size_t i = 0; i < size; ++i) {
-      const double r = std::abs(t[i] - line.at(s[i]));
-      scratch[m] = r;
-      m += all ? std::size_t{1} : std::size_t{inlier[i]};
-      largest = std::max(largest, all || inlier[i] ? r : 0.0);
-    }
     if (all) {
+      // The residuals, their largest and their squares in one pass.
+      const V2 c0 = {line.c0, line.c0};
+      const V2 c1 = {line.c1, line.c1};
+      const V2 ref = {line.s_ref, line.s_ref};
+      V2 largest2 = {};
+      V2 sq2 = {};
+      std::size_t i = 0;
+      for (; i + 2 <= size; i += 2) {
+        const V2 r = load2(&t[i]) - (c0 + c1 * (load2(&s[i]) - ref));
+        const V2 a = r < 0.0 ? -r : r;
+        __builtin_memcpy(&scratch[i], &a, sizeof a);
+        largest2 = a > largest2 ? a : largest2;
+        sq2 += r * r;
+      }
+      double largest = std::max(largest2[0], largest2[1]);
+      all_sum_sq = lanes(sq2);
+      for (; i < size; ++i) {
+        const double r = t[i] - line.at(s[i]);
+        scratch[i] = std::abs(r);
+        largest = std::max(largest, scratch[i]);
+        all_sum_sq += r * r;
+      }
+      m = size;
       // The gate max(k·median, tolerance) keeps every point when the largest residual is within
       // the tolerance, or when at most half the residuals r have k·r below the largest: then the
       // median (the sorted element m/2) has k·median >= largest. Counting is a pass, the median
       // a selection; the exact gate is needed only when a point is about to go.
       if (largest <= options.min_tolerance_px) break;
       std::size_t below = 0;
-      for (std::size_t i = 0; i < m; ++i)
-        below += k * scratch[i] < largest ? std::size_t{1} : std::size_t{0};
+      for (std::size_t j = 0; j < m; ++j) {
+        below += k * scratch[j] < largest ? std::size_t{1} : std::size_t{0};
+      }
       if (below <= m / 2) break;
+    } else {
+      for (std::size_t i = 0; i < size; ++i) {
+        scratch[m] = std::abs(t[i] - line.at(s[i]));
+        m += inlier[i];
+      }
     }
     auto middle = scratch.begin() + static_cast<std::ptrdiff_t>(m / 2);
     std::nth_element(scratch.begin(), middle, scratch.begin() + static_cast<std::ptrdiff_t>(m));
@@ -119,19 +152,15 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
     all = false;
     if (!least_squares(s, t, inlier, false, line)) return line;
   }
-  double sum_sq[kLanes] = {};
-  std::size_t i = 0;
-  for (; i + kLanes <= size; i += kLanes) {
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      const double r = t[i + l] - line.at(s[i + l]);
-      sum_sq[l] += (all || inlier[i + l]) ? r * r : 0.0;
-    }
+  if (all) {
+    line.rms_px = line.inliers > 2 ? std::sqrt(all_sum_sq / (line.inliers - 2)) : 0.0;
+    return line;
   }
-  for (; i < size; ++i) {
+  double total = 0.0;
+  for (std::size_t i = 0; i < size; ++i) {
     const double r = t[i] - line.at(s[i]);
-    sum_sq[0] += (all || inlier[i]) ? r * r : 0.0;
+    total += inlier[i] ? r * r : 0.0;
   }
-  const double total = (sum_sq[0] + sum_sq[1]) + (sum_sq[2] + sum_sq[3]);
   line.rms_px = line.inliers > 2 ? std::sqrt(total / (line.inliers - 2)) : 0.0;
   return line;
 }

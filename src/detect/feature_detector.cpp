@@ -63,7 +63,7 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
   for (auto* v : {&s_, &t_, &sums_, &lengths_, &outside_, &substrate_, &feature_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
-  grey_.resize(5 * n);
+  grey_.resize(7 * n);
 }
 
 namespace {
@@ -245,9 +245,8 @@ class EdgeFitter {
       double* half = substrate_.data() + stride * ue;
       LevelSums& sub_sums = substrate_sums[ue];
       LevelSums& fea_sums = feature_sums[ue];
-      if (side.along_x && step == 1 &&
-          dense_row_edge(fit.lines[ue], s_lo, s_hi, side.feature_after, s, t, half, sums, outside,
-                         n, sub_sums, fea_sums)) {
+      if (inner_edge(fit.lines[ue], side.along_x, s_lo, s_hi, step, side.feature_after, s, t, half,
+                     sums, outside, n, sub_sums, fea_sums)) {
         counts[ue] = n;
         continue;
       }
@@ -337,17 +336,39 @@ class EdgeFitter {
           sub->n >= 1 ? sub->line(own_sub) : LevelFit::Line{0.0, global_.substrate, 0.0};
       const LevelFit::Line fea_line =
           fea->n >= 1 ? fea->line(own_fea) : LevelFit::Line{0.0, global_.feature, 0.0};
-      for (std::size_t i = 0; i < n; ++i) {
-        double b = sub_line.at(s[i]);
-        double f = fea_line.at(s[i]);
-        if (std::abs(f - b) < 1.0) {
-          b = global_.substrate;
-          f = global_.feature;
+      // area_edge_position() for every point (the same operations in the same order). The level
+      // lines are linear in s: when their gap is wide and of one sign at both ends, no point
+      // falls back to the global levels, and the loop has no branch (it vectorises).
+      const double gap_first = fea_line.at(s[0]) - sub_line.at(s[0]);
+      const double gap_last = fea_line.at(s[n - 1]) - sub_line.at(s[n - 1]);
+      const bool wide =
+          (gap_first >= 2.0 && gap_last >= 2.0) || (gap_first <= -2.0 && gap_last <= -2.0);
+      if (wide) {
+        const double sign = side.feature_after ? -1.0 : 1.0;
+        for (std::size_t i = 0; i < n; ++i) {
+          const double b = sub_line.at(s[i]);
+          const double f = fea_line.at(s[i]);
+          const double lo = t[i] - half[i];
+          const double hi = t[i] + half[i];
+          const double contrast = f - b;
+          const double midpoint = 0.5 * (b + f);
+          const double excess = sums[i] + b * outside[i] - midpoint * (hi - lo);
+          const double centre = 0.5 * (lo + hi);
+          t[i] = centre + sign * (excess / contrast);
         }
-        const double lo = t[i] - half[i];
-        const double hi = t[i] + half[i];
-        WindowSum sum{sums[i], 0.0, outside[i]};
-        t[i] = area_edge_position(sum, lo, hi, b, f, side.feature_after);
+      } else {
+        for (std::size_t i = 0; i < n; ++i) {
+          double b = sub_line.at(s[i]);
+          double f = fea_line.at(s[i]);
+          if (std::abs(f - b) < 1.0) {
+            b = global_.substrate;
+            f = global_.feature;
+          }
+          const double lo = t[i] - half[i];
+          const double hi = t[i] + half[i];
+          const WindowSum sum{sums[i], 0.0, outside[i]};
+          t[i] = area_edge_position(sum, lo, hi, b, f, side.feature_after);
+        }
       }
       fit.first[ue] = static_cast<int>(stride * ue);
       fit.count[ue] = static_cast<int>(n);
@@ -357,94 +378,125 @@ class EdgeFitter {
     return true;
   }
 
-  // The dense pass over a top or bottom edge whose windows and level pixels all lie inside the
-  // image: the columns are processed a run of constant window rows at a time, row by row, so the
-  // pixel sums run over contiguous memory (and vectorise). The sums are those of the general
-  // per-column path (integers, exact in any order). False if the edge does not qualify.
-  bool dense_row_edge(const EdgeLine& line, int s_lo, int s_hi, bool feature_after, double* s,
-                      double* t, double* half, double* sums, double* outside, std::size_t& n,
-                      LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+  // The edge points of an edge whose windows and level pixels all lie inside the image, with the
+  // sums of the general per-profile path below (integers, exact in any order) but none of its
+  // per-pixel checks. A top or bottom edge is taken a run of constant window rows at a time,
+  // row by row, so the sums run over contiguous memory (and vectorise in the dense pass); a left
+  // or right edge's profiles are rows already. False if the edge does not qualify.
+  bool inner_edge(const EdgeLine& line, bool along_x, int s_lo, int s_hi, int step,
+                  bool feature_after, double* s, double* t, double* half, double* sums,
+                  double* outside, std::size_t& n, LevelSums& sub_sums,
+                  LevelSums& fea_sums) noexcept {
     const double h = config_.edge_window_px;
-    const int count = s_hi - s_lo + 1;
     const std::size_t stride = s_.size() / 4;
-    if (count <= 0 || static_cast<std::size_t>(count) > stride) return false;
+    if (s_hi < s_lo) return false;
+    const int count = (s_hi - s_lo) / step + 1;
+    if (static_cast<std::size_t>(count) > stride) return false;
     const double t_first = line.at(s_lo);
-    const double t_last = line.at(s_hi);
+    const double t_last = line.at(s_lo + (count - 1) * step);
     const double t_min = std::min(t_first, t_last);
     const double t_max = std::max(t_first, t_last);
-    // Rows u0 - 2 .. u1 + 2 inside the image, with a margin against rounding at the ends.
-    if (!(t_min - h >= 1.5 + 1e-6) || !(t_max + h <= image_.height() - 2.5 - 1e-6)) return false;
+    const int extent = along_x ? image_.height() : image_.width();
+    // Pixels u0 - 2 .. u1 + 2 inside the image, with a margin against rounding at the ends.
+    if (!(t_min - h >= 1.5 + 1e-6) || !(t_max + h <= extent - 2.5 - 1e-6)) return false;
+    std::int32_t* __restrict first = grey_.data();
+    std::int32_t* __restrict whole = first + stride;
+    std::int32_t* __restrict final = first + 2 * stride;
+    std::int32_t* __restrict low = first + 3 * stride;
+    std::int32_t* __restrict high = first + 4 * stride;
+    std::int32_t* __restrict start = first + 5 * stride;  // u0: the window's first pixel
+    std::int32_t* __restrict end = first + 6 * stride;    // u1: its last
     for (int i = 0; i < count; ++i) {
-      const int k = s_lo + i;
+      const int k = s_lo + i * step;
+      const double tk = line.at(k);
       s[i] = k;
-      t[i] = line.at(k);
+      t[i] = tk;
       half[i] = h;
       outside[i] = 0.0;
+      // floor_int() of positive values (checked above): truncation.
+      start[i] = static_cast<std::int32_t>(tk - h + 0.5);
+      end[i] = static_cast<std::int32_t>(tk + h + 0.5);
     }
-    std::int32_t* grey = grey_.data();
-    std::int32_t* first = grey;
-    std::int32_t* whole = grey + stride;
-    std::int32_t* final = grey + 2 * stride;
-    std::int32_t* low = grey + 3 * stride;
-    std::int32_t* high = grey + 4 * stride;
-    for (int i = 0; i < count;) {
-      const int u0 = floor_int(t[i] - h + 0.5);
-      const int u1 = floor_int(t[i] + h + 0.5);
-      int j = i + 1;
-      while (j < count && floor_int(t[j] - h + 0.5) == u0 && floor_int(t[j] + h + 0.5) == u1) ++j;
-      const int length = j - i;
-      const int column = s_lo + i;
-      const auto row = [&](int u) { return image_.row(u) + column; };
-      {
-        const std::uint8_t* r0 = row(u0);
-        const std::uint8_t* r1 = row(u1);
-        const std::uint8_t* b1 = row(u0 - 1);
-        const std::uint8_t* b2 = row(u0 - 2);
-        const std::uint8_t* a1 = row(u1 + 1);
-        const std::uint8_t* a2 = row(u1 + 2);
-        for (int q = 0; q < length; ++q) {
-          first[i + q] = r0[q];
-          final[i + q] = r1[q];
-          low[i + q] = b1[q] + b2[q];
-          high[i + q] = a1[q] + a2[q];
-          whole[i + q] = 0;
+    if (along_x) {
+      for (int i = 0; i < count;) {
+        const int u0 = start[i];
+        const int u1 = end[i];
+        int j = i + 1;
+        while (j < count && start[j] == u0 && end[j] == u1) ++j;
+        const int column = s_lo + i * step;
+        const auto row = [&](int u) { return image_.row(u) + column; };
+        const int length = j - i;
+        const std::uint8_t* __restrict r0 = row(u0);
+        const std::uint8_t* __restrict r1 = row(u1);
+        const std::uint8_t* __restrict b1 = row(u0 - 1);
+        const std::uint8_t* __restrict b2 = row(u0 - 2);
+        const std::uint8_t* __restrict a1 = row(u1 + 1);
+        const std::uint8_t* __restrict a2 = row(u1 + 2);
+        if (step == 1) {
+          for (int q = 0; q < length; ++q) {
+            first[i + q] = r0[q];
+            final[i + q] = r1[q];
+            low[i + q] = b1[q] + b2[q];
+            high[i + q] = a1[q] + a2[q];
+            whole[i + q] = 0;
+          }
+          for (int u = u0 + 1; u < u1; ++u) {
+            const std::uint8_t* __restrict r = row(u);
+            for (int q = 0; q < length; ++q) whole[i + q] += r[q];
+          }
+        } else {
+          for (int q = 0; q < length; ++q) {
+            const int c = q * step;
+            first[i + q] = r0[c];
+            final[i + q] = r1[c];
+            low[i + q] = b1[c] + b2[c];
+            high[i + q] = a1[c] + a2[c];
+            int w = 0;
+            for (int u = u0 + 1; u < u1; ++u) w += row(u)[c];
+            whole[i + q] = w;
+          }
         }
+        i = j;
       }
-      for (int u = u0 + 1; u < u1; ++u) {
-        const std::uint8_t* r = row(u);
-        for (int q = 0; q < length; ++q) whole[i + q] += r[q];
+    } else {
+      for (int i = 0; i < count; ++i) {
+        const int u0 = start[i];
+        const int u1 = end[i];
+        const std::uint8_t* p = image_.row(s_lo + i * step) + u0;
+        first[i] = p[0];
+        final[i] = p[u1 - u0];
+        low[i] = p[-1] + p[-2];
+        high[i] = p[u1 - u0 + 1] + p[u1 - u0 + 2];
+        int w = 0;
+        for (int u = 1; u < u1 - u0; ++u) w += p[u];
+        whole[i] = w;
       }
-      const double b0 = u0 + 0.5;
-      const double b1 = u1 - 0.5;
-      for (int q = i; q < j; ++q) {
-        const double lo = t[q] - h;
-        const double hi = t[q] + h;
-        const double w0 = b0 - lo;
-        const double w1 = hi - b1;
-        double inside = w0 > 0.0 ? w0 * first[q] : 0.0;
-        inside += whole[q];
-        inside += w1 > 0.0 ? w1 * final[q] : 0.0;
-        sums[q] = inside;
-      }
-      i = j;
+    }
+    for (int q = 0; q < count; ++q) {
+      const double lo = t[q] - h;
+      const double hi = t[q] + h;
+      const double w0 = start[q] + 0.5 - lo;
+      const double w1 = hi - (end[q] - 0.5);
+      double inside = w0 > 0.0 ? w0 * first[q] : 0.0;
+      inside += whole[q];
+      inside += w1 > 0.0 ? w1 * final[q] : 0.0;
+      sums[q] = inside;
     }
     std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+    std::int64_t ks = 0, kss = 0;
     for (int i = 0; i < count; ++i) {
-      const std::int64_t k = s_lo + i;
+      const std::int64_t k = s_lo + i * step;
       low_sum += low[i];
       low_moment += k * low[i];
       high_sum += high[i];
       high_moment += k * high[i];
-    }
-    // Σk and Σk² over the columns, each counted twice (two level pixels per column).
-    std::int64_t ks = 0, kss = 0;
-    for (std::int64_t k = s_lo; k <= s_hi; ++k) {
       ks += k;
       kss += k * k;
     }
-    LevelSums low_sums{2 * count, 2 * ks, 2 * kss, low_sum, low_moment};
-    LevelSums high_sums{2 * count, 2 * ks, 2 * kss, high_sum, high_moment};
-    // Feature below (+t): the substrate lies before the window (lower rows).
+    // Two level pixels per profile on each side.
+    const LevelSums low_sums{2 * count, 2 * ks, 2 * kss, low_sum, low_moment};
+    const LevelSums high_sums{2 * count, 2 * ks, 2 * kss, high_sum, high_moment};
+    // Feature on the +t side: the substrate lies before the window.
     sub_sums = feature_after ? low_sums : high_sums;
     fea_sums = feature_after ? high_sums : low_sums;
     n = static_cast<std::size_t>(count);

@@ -23,52 +23,71 @@ std::int32_t find_root(std::int32_t* parent, std::int32_t i) noexcept {
   return root;
 }
 
-// The row's foreground as a bit set (bit x of word x / 64), 16 pixels per vector compare where
-// the target has SSE2, pixel by pixel elsewhere.
+// The row's foreground as a bit set (bit x of word x / 64; bits beyond the width are 0). Where the
+// target has SSE2, 16 pixels per vector compare, each word assembled in a register and stored
+// once (a row narrower than 16 px, or a target without SSE2, goes pixel by pixel).
 void row_mask(const std::uint8_t* row, int width, int threshold, bool above,
               std::uint64_t* bits) noexcept {
   const int words = (width + 63) / 64;
-  std::memset(bits, 0, static_cast<std::size_t>(words) * sizeof(std::uint64_t));
-  int x = 0;
 #if defined(__SSE2__)
-  const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
-  const __m128i t = _mm_set1_epi8(static_cast<char>(threshold ^ 0x80));
-  for (; x + 16 <= width; x += 16) {
-    const __m128i v =
-        _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), bias);
-    auto m = static_cast<std::uint64_t>(_mm_movemask_epi8(_mm_cmpgt_epi8(v, t)));  // g > threshold
-    if (!above) m = ~m & 0xffffu;
-    bits[x >> 6] |= m << (x & 63);
+  if (width >= 16) {
+    const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
+    const __m128i t = _mm_set1_epi8(static_cast<char>(threshold ^ 0x80));
+    const auto above_mask = [&](const std::uint8_t* p) {  // bit j: p[j] > threshold
+      const __m128i v = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)), bias);
+      return static_cast<std::uint64_t>(
+          static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpgt_epi8(v, t))));
+    };
+    for (int w = 0; w < words; ++w) {
+      std::uint64_t m = 0;
+      const int x0 = w << 6;
+      for (int c = 0; c < 4; ++c) {
+        const int x = x0 + 16 * c;
+        if (x + 16 <= width) {
+          m |= above_mask(row + x) << (16 * c);
+        } else if (x < width) {
+          // The last partial block: the 16 pixels ending at the row's end, shifted into place.
+          m |= (above_mask(row + width - 16) >> (x + 16 - width)) << (16 * c);
+        }
+      }
+      if (!above) {
+        const int valid = std::min(width - x0, 64);
+        m = ~m & (valid == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << valid) - 1);
+      }
+      bits[w] = m;
+    }
+    return;
   }
 #endif
-  for (; x < width; ++x) {
+  std::memset(bits, 0, static_cast<std::size_t>(words) * sizeof(std::uint64_t));
+  for (int x = 0; x < width; ++x) {
     const bool fg = above ? row[x] > threshold : row[x] <= threshold;
     if (fg) bits[x >> 6] |= std::uint64_t{1} << (x & 63);
   }
 }
 
-// Appends the runs of set bits; returns the new run count.
+// Appends the runs of set bits, from the transitions between neighbouring pixels; returns the new
+// run count.
 std::size_t row_runs(const std::uint64_t* bits, int width, int y, auto* runs,
                      std::size_t count) noexcept {
-  int x = 0;
+  const int words = (width + 63) / 64;
+  std::uint64_t carry = 0;  // the previous word's last pixel
   int x0 = 0;
-  bool inside = false;
-  while (x < width) {
-    const int w = x >> 6;
-    std::uint64_t word = inside ? ~bits[w] : bits[w];
-    word &= ~std::uint64_t{0} << (x & 63);
-    if (word == 0) {
-      x = (w + 1) << 6;
-      continue;
+  for (int w = 0; w < words; ++w) {
+    const std::uint64_t word = bits[w];
+    std::uint64_t change = word ^ ((word << 1) | carry);
+    carry = word >> 63;
+    while (change != 0) {
+      const int x = (w << 6) + std::countr_zero(change);
+      change &= change - 1;
+      if (x < width && ((word >> (x & 63)) & 1u) != 0) {
+        x0 = x;  // a run starts
+      } else {
+        runs[count++] = {x0, x - 1, y};
+      }
     }
-    const int next = (w << 6) + std::countr_zero(word);
-    if (next >= width) break;
-    if (inside) runs[count++] = {x0, next - 1, y};
-    x0 = next;
-    inside = !inside;
-    x = next;
   }
-  if (inside) runs[count++] = {x0, width - 1, y};
+  if (carry != 0) runs[count++] = {x0, width - 1, y};
   return count;
 }
 
@@ -105,20 +124,26 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
     count = row_runs(ws.bits_.data(), image.width(), y, runs, count);
     std::size_t j = prev_begin;
     for (std::size_t i = begin; i < count; ++i) {
-      parent[i] = static_cast<std::int32_t>(i);
       const int a = runs[i].x0 - 1;
       const int b = runs[i].x1 + 1;
       while (j < prev_end && runs[j].x1 < a) ++j;
+      // The first run above that touches this one gives its root; any further ones are merged.
+      std::int32_t root = static_cast<std::int32_t>(i);
       for (std::size_t k = j; k < prev_end && runs[k].x0 <= b; ++k) {
-        const std::int32_t ra = find_root(parent, static_cast<std::int32_t>(k));
-        const std::int32_t rb = find_root(parent, static_cast<std::int32_t>(i));
-        if (ra == rb) continue;
-        // The earlier run is the root, so a blob's root is its first run.
-        if (ra < rb)
-          parent[rb] = ra;
-        else
-          parent[ra] = rb;
+        const std::int32_t rk = find_root(parent, static_cast<std::int32_t>(k));
+        if (root == static_cast<std::int32_t>(i)) {
+          root = rk;
+        } else if (rk != root) {
+          // The earlier run is the root, so a blob's root is its first run.
+          if (rk < root) {
+            parent[root] = rk;
+            root = rk;
+          } else {
+            parent[rk] = root;
+          }
+        }
       }
+      parent[i] = root;
     }
     prev_begin = begin;
     prev_end = count;

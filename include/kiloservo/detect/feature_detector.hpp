@@ -115,7 +115,7 @@ class DetectorWorkspace {
   std::vector<double> s_, t_, sums_, lengths_, outside_, scratch_;
   std::vector<double> substrate_, feature_;
   std::vector<std::uint8_t> inlier_;
-  std::vector<std::int32_t> grey_;  // per-column grey sums of one edge (5 rows of it)
+  std::vector<std::int32_t> grey_;  // per-profile grey sums and window ends of one edge
   int rejected_incomplete_ = 0;
   int rejected_size_ = 0;
   int failed_fits_ = 0;
