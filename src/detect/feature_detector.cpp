@@ -384,9 +384,9 @@ class EdgeFitter {
   // row by row, so the sums run over contiguous memory (and vectorise in the dense pass); a left
   // or right edge's profiles are rows already. False if the edge does not qualify.
   bool inner_edge(const EdgeLine& line, bool along_x, int s_lo, int s_hi, int step,
-                  bool feature_after, double* s, double* t, double* half, double* sums,
-                  double* outside, std::size_t& n, LevelSums& sub_sums,
-                  LevelSums& fea_sums) noexcept {
+                  bool feature_after, double* __restrict s, double* __restrict t,
+                  double* __restrict half, double* __restrict sums, double* __restrict outside,
+                  std::size_t& n, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
     const double h = config_.edge_window_px;
     const std::size_t stride = s_.size() / 4;
     if (s_hi < s_lo) return false;
@@ -406,9 +406,12 @@ class EdgeFitter {
     std::int32_t* __restrict high = first + 4 * stride;
     std::int32_t* __restrict start = first + 5 * stride;  // u0: the window's first pixel
     std::int32_t* __restrict end = first + 6 * stride;    // u1: its last
+    const double c0 = line.c0;
+    const double c1 = line.c1;
+    const double s_ref = line.s_ref;
     for (int i = 0; i < count; ++i) {
-      const int k = s_lo + i * step;
-      const double tk = line.at(k);
+      const double k = s_lo + i * step;
+      const double tk = c0 + c1 * (k - s_ref);  // line.at(k)
       s[i] = k;
       t[i] = tk;
       half[i] = h;
@@ -417,85 +420,99 @@ class EdgeFitter {
       start[i] = static_cast<std::int32_t>(tk - h + 0.5);
       end[i] = static_cast<std::int32_t>(tk + h + 0.5);
     }
-    if (along_x) {
+    const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
+    const std::ptrdiff_t along = along_x ? step : step * image_.stride();
+    const std::uint8_t* origin = along_x ? image_.data() + s_lo : image_.row(s_lo);
+    if (along_x && step == 1) {
+      // A run of columns with the same window rows at a time, row by row.
       for (int i = 0; i < count;) {
         const int u0 = start[i];
         const int u1 = end[i];
         int j = i + 1;
         while (j < count && start[j] == u0 && end[j] == u1) ++j;
-        const int column = s_lo + i * step;
-        const auto row = [&](int u) { return image_.row(u) + column; };
         const int length = j - i;
+        const auto row = [&](int u) { return origin + u * across + i; };
         const std::uint8_t* __restrict r0 = row(u0);
         const std::uint8_t* __restrict r1 = row(u1);
         const std::uint8_t* __restrict b1 = row(u0 - 1);
         const std::uint8_t* __restrict b2 = row(u0 - 2);
         const std::uint8_t* __restrict a1 = row(u1 + 1);
         const std::uint8_t* __restrict a2 = row(u1 + 2);
-        if (step == 1) {
-          for (int q = 0; q < length; ++q) {
-            first[i + q] = r0[q];
-            final[i + q] = r1[q];
-            low[i + q] = b1[q] + b2[q];
-            high[i + q] = a1[q] + a2[q];
-            whole[i + q] = 0;
-          }
-          for (int u = u0 + 1; u < u1; ++u) {
-            const std::uint8_t* __restrict r = row(u);
-            for (int q = 0; q < length; ++q) whole[i + q] += r[q];
-          }
-        } else {
-          for (int q = 0; q < length; ++q) {
-            const int c = q * step;
-            first[i + q] = r0[c];
-            final[i + q] = r1[c];
-            low[i + q] = b1[c] + b2[c];
-            high[i + q] = a1[c] + a2[c];
-            int w = 0;
-            for (int u = u0 + 1; u < u1; ++u) w += row(u)[c];
-            whole[i + q] = w;
-          }
+        for (int q = 0; q < length; ++q) {
+          first[i + q] = r0[q];
+          final[i + q] = r1[q];
+          low[i + q] = b1[q] + b2[q];
+          high[i + q] = a1[q] + a2[q];
+          whole[i + q] = 0;
+        }
+        for (int u = u0 + 1; u < u1; ++u) {
+          const std::uint8_t* __restrict r = row(u);
+          for (int q = 0; q < length; ++q) whole[i + q] += r[q];
         }
         i = j;
       }
     } else {
+      // Profile by profile; the common window of four steps (5 pixels) written out.
       for (int i = 0; i < count; ++i) {
         const int u0 = start[i];
-        const int u1 = end[i];
-        const std::uint8_t* p = image_.row(s_lo + i * step) + u0;
+        const int width = end[i] - u0;
+        const std::uint8_t* p = origin + i * along + u0 * across;
         first[i] = p[0];
-        final[i] = p[u1 - u0];
-        low[i] = p[-1] + p[-2];
-        high[i] = p[u1 - u0 + 1] + p[u1 - u0 + 2];
+        final[i] = p[width * across];
+        low[i] = p[-across] + p[-2 * across];
+        high[i] = p[(width + 1) * across] + p[(width + 2) * across];
         int w = 0;
-        for (int u = 1; u < u1 - u0; ++u) w += p[u];
+        if (width == 4) {
+          w = p[across] + p[2 * across] + p[3 * across];
+        } else {
+          for (int u = 1; u < width; ++u) w += p[u * across];
+        }
         whole[i] = w;
       }
     }
     for (int q = 0; q < count; ++q) {
       const double lo = t[q] - h;
       const double hi = t[q] + h;
+      // w0 > 0 always (u0 = floor(lo + ½)); w1 >= 0 but for rounding, where the general path
+      // skips the pixel: a zero weight adds nothing either.
       const double w0 = start[q] + 0.5 - lo;
       const double w1 = hi - (end[q] - 0.5);
-      double inside = w0 > 0.0 ? w0 * first[q] : 0.0;
+      const double w1_used = w1 > 0.0 ? w1 : 0.0;
+      double inside = w0 * first[q];
       inside += whole[q];
-      inside += w1 > 0.0 ? w1 * final[q] : 0.0;
+      inside += w1_used * final[q];
       sums[q] = inside;
     }
+    // Level sums: Σk and Σk² in closed form; the grey sums in integers (exact), relative to the
+    // first profile so that 32 bits hold them.
+    const std::int64_t c = count;
+    const std::int64_t a = s_lo;
+    const std::int64_t d = step;
+    const std::int64_t sum_i = c * (c - 1) / 2;
+    const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+    const std::int64_t ks = c * a + d * sum_i;
+    const std::int64_t kss = c * a * a + 2 * a * d * sum_i + d * d * sum_ii;
     std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
-    std::int64_t ks = 0, kss = 0;
-    for (int i = 0; i < count; ++i) {
-      const std::int64_t k = s_lo + i * step;
-      low_sum += low[i];
-      low_moment += k * low[i];
-      high_sum += high[i];
-      high_moment += k * high[i];
-      ks += k;
-      kss += k * k;
+    constexpr int kBlock = 2048;  // 510 · Σi over a block stays below 2^31
+    for (int b = 0; b < count; b += kBlock) {
+      const int stop = std::min(count, b + kBlock);
+      std::int32_t ls = 0, lm = 0, hs = 0, hm = 0;
+      for (int i = b; i < stop; ++i) {
+        const std::int32_t r = i - b;
+        ls += low[i];
+        lm += r * low[i];
+        hs += high[i];
+        hm += r * high[i];
+      }
+      const std::int64_t k0 = a + d * b;  // k = k0 + d·r
+      low_sum += ls;
+      high_sum += hs;
+      low_moment += k0 * ls + d * lm;
+      high_moment += k0 * hs + d * hm;
     }
     // Two level pixels per profile on each side.
-    const LevelSums low_sums{2 * count, 2 * ks, 2 * kss, low_sum, low_moment};
-    const LevelSums high_sums{2 * count, 2 * ks, 2 * kss, high_sum, high_moment};
+    const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, low_moment};
+    const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, high_moment};
     // Feature on the +t side: the substrate lies before the window.
     sub_sums = feature_after ? low_sums : high_sums;
     fea_sums = feature_after ? high_sums : low_sums;
