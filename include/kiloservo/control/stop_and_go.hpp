@@ -1,0 +1,116 @@
+// SPDX-License-Identifier: MIT
+// StopAndGo: image-based (uncalibrated) positioning from feature to feature along a row.
+//
+// The paper's first mode: the error is measured in the image, so lens distortion and errors of
+// the camera parameters hardly matter — they only change the loop gain, not where it ends. Per
+// step: take the next feature along the row (the nearest one ahead of the current target in the
+// direction of travel, in the target's row), plan its image position from where it is to the
+// image centre by a quintic (rest to rest, peak acceleration step_acceleration_m_s2 through the
+// estimated scale), and every frame give the axis controllers the error
+//   e_stage_um = J⁻¹ · (p_ref(t) − p_measured)
+// where J⁻¹ (stage µm per image px) is the *estimated* inverse image Jacobian — the camera
+// model's, times calibration_scale for robustness studies — and a feed-forward matched to the
+// interval the force will act over: this frame's force acts from t + actuation_delay_s for one
+// frame, so the feed-forward acceleration is the plan's mean acceleration over exactly that
+// interval (Δv / T, the impulse the reference needs) and the velocity its mean velocity (Δq / T).
+// A point sample of a quintic's acceleration instead leaves micrometres of error at the end of a
+// 10 ms move, which Coulomb friction then holds. The move itself begins actuation_delay_s after
+// the frame that takes the feature — when its first force acts — otherwise the plan's first
+// instants would have no force behind them and the stage would end short of the centre. A scale 5 %
+// off makes the feed-forward 5 % off and the loop gain 5 % off; the error still goes to zero in the
+// image, so the feature still ends at the centre. The step is done when the error (through J⁻¹) has
+// stayed within settle_tolerance_um for dwell_s; then the next feature is taken.
+//
+// The target is followed from frame to frame as the detected feature nearest its last image
+// position (within 0.4 of the feature's width and height); a frame without it is a lost target.
+//
+// Real-time contract: create() validates; step() is noexcept and allocates nothing.
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "kiloservo/calib/telecentric_camera.hpp"
+#include "kiloservo/control/control_config.hpp"
+#include "kiloservo/core/expected.hpp"
+#include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
+
+namespace kiloservo::control {
+
+struct StopAndGoConfig {
+  Vec2 centre_px{309.0, 37.0};  // where each feature is driven to (the principal point)
+  calib::Mat2 stage_um_per_px{-3.08, 0.0, 0.0, -3.08};  // estimated J⁻¹: stage µm per image px
+  int direction = +1;  // travel along the image's −x (stage +x at rotation 0): +1; −1 the other way
+  double step_acceleration_m_s2 = 8.0;
+  double min_move_s = 0.005;
+  double settle_tolerance_um = 0.5;
+  double dwell_s = 0.005;
+  double max_step_s = 0.5;
+  double actuation_delay_s = 0.0;  // frame time stamp → its force acts (sample-to-force delay)
+  double frame_period_s = 1e-3;    // the force is held this long
+};
+
+// From the control config, a camera model (scale, rotation, skew; the principal point) and the
+// frame's exposure (for the feed-forward lead).
+StopAndGoConfig stop_and_go_config(const ControlConfig& control, const calib::CameraParams& camera,
+                                   double frame_period_s, double exposure_s);
+
+enum class StopAndGoStatus : std::uint8_t {
+  kMoving,      // on the planned move
+  kSettling,    // the move is over, waiting for the error to settle
+  kStepDone,    // settled this frame; the next target is taken next frame
+  kNoTarget,    // no feature ahead to take (fault)
+  kLostTarget,  // the target is not among the detected features (fault)
+  kTimeout,     // not settled within max_step_s (fault)
+  kNonFinite,   // a NaN input (fault)
+};
+
+[[nodiscard]] const char* to_string(StopAndGoStatus status) noexcept;
+[[nodiscard]] inline bool is_fault(StopAndGoStatus s) noexcept {
+  return s >= StopAndGoStatus::kNoTarget;
+}
+
+class StopAndGo {
+ public:
+  static Expected<StopAndGo> create(const StopAndGoConfig& config);
+
+  void reset() noexcept;
+  // One frame at time t_s (the frame's time stamp) with its detected features.
+  StopAndGoStatus step(double t_s, std::span<const detect::Feature> features) noexcept;
+
+  // Outputs of the last step (stage units, for the axis controllers).
+  [[nodiscard]] Vec2 error_um() const noexcept { return error_um_; }
+  [[nodiscard]] Vec2 v_ref_um_s() const noexcept { return v_ref_um_s_; }
+  [[nodiscard]] Vec2 a_ref_um_s2() const noexcept { return a_ref_um_s2_; }
+  // The target's measured and reference image positions.
+  [[nodiscard]] Vec2 target_px() const noexcept { return target_px_; }
+  [[nodiscard]] Vec2 reference_px() const noexcept { return reference_px_; }
+  // Steps begun (the first one counts), when the current one began, and its planned length.
+  [[nodiscard]] std::uint64_t steps() const noexcept { return steps_; }
+  [[nodiscard]] double step_start_s() const noexcept { return step_start_s_; }
+  [[nodiscard]] double move_duration_s() const noexcept { return move_s_; }
+  [[nodiscard]] const StopAndGoConfig& config() const noexcept { return config_; }
+
+ private:
+  explicit StopAndGo(const StopAndGoConfig& config) noexcept : config_(config) {}
+  bool take_next(double t_s, std::span<const detect::Feature> features) noexcept;
+  const detect::Feature* find_target(std::span<const detect::Feature> features) const noexcept;
+
+  StopAndGoConfig config_;
+  bool have_target_ = false;
+  bool step_done_ = false;
+  Vec2 target_px_;
+  Vec2 target_size_px_;
+  Vec2 start_px_;
+  Vec2 reference_px_;
+  double step_start_s_ = 0.0;
+  double move_s_ = 0.0;
+  double settled_since_s_ = -1.0;
+  Vec2 error_um_;
+  Vec2 v_ref_um_s_;
+  Vec2 a_ref_um_s2_;
+  std::uint64_t steps_ = 0;
+};
+
+}  // namespace kiloservo::control

@@ -1,0 +1,3 @@
+kiloservo_add_test(control_tests
+  SOURCES pid_test.cpp loop_margins_test.cpp stop_and_go_test.cpp constant_velocity_test.cpp
+  DEPS kiloservo::control)

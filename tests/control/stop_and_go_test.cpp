@@ -1,0 +1,151 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/control/stop_and_go.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "allocation_counter.hpp"
+#include "kiloservo/control/pid.hpp"
+#include "loop_fixture.hpp"
+#include "synthetic_view.hpp"
+
+namespace kiloservo::control {
+namespace {
+
+struct StepRun {
+  std::vector<double> final_error_um;  // |stage − where the target is centred| at each step end
+  std::vector<double> settle_ms;       // per step: last time outside ±0.5 µm, from the step start
+  int faults = 0;
+};
+
+// Closed loop on exact feature positions: the plant, the delay and the image-based law.
+StepRun run_stop_and_go(double calibration_scale, double duration_s, double max_step_s = 0.5) {
+  const testing::SyntheticView view;
+  sim::StageConfig sc;
+  auto stage = sim::XyStage::create(sc).value();
+  stage.reset();
+  ControlConfig cc;
+  cc.calibration_scale = calibration_scale;
+  cc.max_step_s = max_step_s;
+  auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
+  AxisController ax(tune(cc, sc.x), feedforward_model(sc.x), 1e-3, true);
+  AxisController ay(tune(cc, sc.y), feedforward_model(sc.y), 1e-3, true);
+  testing::DelayedLoop loop(stage, 1e-3, sample_to_force_delay_s(cc, 100e-6));
+  StepRun run;
+  Vec2 target_stage{};
+  double step_start = 0.0, last_out = 0.0;
+  std::uint64_t steps = 0;
+  const int frames = static_cast<int>(duration_s * 1000.0);
+  for (int k = 0; k < frames; ++k) {
+    const double t = k * 1e-3;
+    const auto features = view.features(loop.position_um());
+    const auto status = sg.step(t, features);
+    if (is_fault(status)) {
+      if (run.faults == 0) std::printf("fault at %.3f s: %s\n", t, to_string(status));
+      ++run.faults;
+      loop.advance({});
+      continue;
+    }
+    if (sg.steps() != steps) {  // a new step: where the stage must end (exact truth)
+      if (steps > 0) run.settle_ms.push_back((last_out - step_start) * 1e3);
+      steps = sg.steps();
+      step_start = t;
+      last_out = t;
+      const Vec2 p = sg.target_px();
+      target_stage =
+          loop.position_um() + view.camera.image_to_product() * (p - sg.config().centre_px);
+    }
+    const double err = norm(loop.position_um() - target_stage);
+    if (err > 0.5) last_out = t;
+    if (status == StopAndGoStatus::kStepDone) run.final_error_um.push_back(err);
+    ax.step(sg.error_um().x, sg.v_ref_um_s().x, sg.a_ref_um_s2().x);
+    ay.step(sg.error_um().y, sg.v_ref_um_s().y, sg.a_ref_um_s2().y);
+    loop.advance({ax.force_n(), ay.force_n()});
+  }
+  return run;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+TEST(StopAndGo, StepsFromFeatureToFeatureAndSettlesAtEach) {
+  const StepRun run = run_stop_and_go(1.0, 0.6);
+  EXPECT_EQ(run.faults, 0);
+  ASSERT_GE(run.final_error_um.size(), 10U);
+  for (double e : run.final_error_um) EXPECT_LT(e, 0.5);
+  std::printf("exact calibration: %zu steps, settle median %.1f ms\n", run.final_error_um.size(),
+              median(run.settle_ms));
+  EXPECT_LT(median(run.settle_ms), 30.0);
+}
+
+TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
+  for (double scale : {0.95, 1.05}) {
+    // Slower than with the exact scale: the feed-forward is 5 % off, so a move ends a few µm
+    // off, and the last micrometre is crept off against Coulomb friction by the integral.
+    const StepRun run = run_stop_and_go(scale, 3.0, 2.0);
+    EXPECT_EQ(run.faults, 0) << scale;
+    ASSERT_GE(run.final_error_um.size(), 8U) << scale;
+    // Each feature still ends at the image centre: the error is measured in the image, and is
+    // judged settled in the controller's (wrong) µm, so the true tolerance is 0.5 µm / scale.
+    for (double e : run.final_error_um) EXPECT_LT(e, 0.5 / scale) << scale;
+    std::printf("scale %.2f: %zu steps, settle median %.1f ms\n", scale, run.final_error_um.size(),
+                median(run.settle_ms));
+  }
+}
+
+TEST(StopAndGo, TheFirstStepTakesTheNearestFeatureAheadInTheRowNearestTheCentre) {
+  const testing::SyntheticView view;
+  auto sg =
+      StopAndGo::create(stop_and_go_config(ControlConfig{}, view.camera.params(), 1e-3, 100e-6))
+          .value();
+  const auto features = view.features({0.0, 0.0});
+  ASSERT_EQ(sg.step(0.0, features), StopAndGoStatus::kMoving);
+  // At stage 0 the centre is half a pitch from the features: the one ahead is 120 µm to the
+  // right of the centre (the image moves left as the stage moves right).
+  const Vec2 c = sg.config().centre_px;
+  EXPECT_NEAR(sg.target_px().x - c.x, 120.0 / 3.08, 1e-9);
+  EXPECT_NEAR(std::abs(sg.target_px().y - c.y), 57.5 / 3.08, 1e-9);
+  EXPECT_EQ(sg.steps(), 1U);
+}
+
+TEST(StopAndGo, ALostTargetIsAFault) {
+  const testing::SyntheticView view;
+  auto sg =
+      StopAndGo::create(stop_and_go_config(ControlConfig{}, view.camera.params(), 1e-3, 100e-6))
+          .value();
+  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0})), StopAndGoStatus::kMoving);
+  EXPECT_EQ(sg.step(1e-3, {}), StopAndGoStatus::kLostTarget);
+  EXPECT_TRUE(is_fault(StopAndGoStatus::kLostTarget));
+  EXPECT_EQ(sg.step(std::nan(""), {}), StopAndGoStatus::kNonFinite);
+  sg.reset();
+  EXPECT_EQ(sg.step(0.0, {}), StopAndGoStatus::kNoTarget);
+}
+
+TEST(StopAndGo, BadConfigIsReportedInFull) {
+  StopAndGoConfig c;
+  c.stage_um_per_px = {0.0, 0.0, 0.0, 0.0};
+  c.direction = 2;
+  c.dwell_s = -1.0;
+  auto sg = StopAndGo::create(c);
+  ASSERT_FALSE(sg);
+  EXPECT_EQ(sg.error().messages().size(), 3U) << sg.error().what();
+}
+
+TEST(StopAndGo, StepAllocatesNothing) {
+  const testing::SyntheticView view;
+  auto sg =
+      StopAndGo::create(stop_and_go_config(ControlConfig{}, view.camera.params(), 1e-3, 100e-6))
+          .value();
+  const auto features = view.features({0.0, 0.0});
+  kiloservo::testing::AllocationCounter counter;
+  for (int k = 0; k < 100; ++k) sg.step(k * 1e-3, features);
+  EXPECT_EQ(counter.count(), 0U);
+}
+
+}  // namespace
+}  // namespace kiloservo::control
