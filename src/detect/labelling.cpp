@@ -13,6 +13,7 @@ namespace kiloservo::detect {
 namespace {
 
 std::int32_t find_root(std::int32_t* parent, std::int32_t i) noexcept {
+  if (parent[parent[i]] == parent[i]) return parent[i];  // a root or a root's child: most runs
   std::int32_t root = i;
   while (parent[root] != root) root = parent[root];
   while (parent[i] != root) {  // path compression
@@ -38,7 +39,14 @@ void row_mask(const std::uint8_t* row, int width, int threshold, bool above,
       return static_cast<std::uint64_t>(
           static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpgt_epi8(v, t))));
     };
-    for (int w = 0; w < words; ++w) {
+    const int full = width >> 6;  // words of 64 pixels inside the row
+    for (int w = 0; w < full; ++w) {
+      const std::uint8_t* p = row + (w << 6);
+      std::uint64_t m = above_mask(p) | above_mask(p + 16) << 16 | above_mask(p + 32) << 32 |
+                        above_mask(p + 48) << 48;
+      bits[w] = above ? m : ~m;
+    }
+    for (int w = full; w < words; ++w) {
       std::uint64_t m = 0;
       const int x0 = w << 6;
       for (int c = 0; c < 4; ++c) {

@@ -9,29 +9,31 @@
 namespace kiloservo::detect {
 namespace {
 
-// Gradient norm at row j of column x: the symmetric derivative.
-double gradient_norm(ConstGrayView image, int x, int j) noexcept {
-  return std::abs(0.5 *
-                  (static_cast<double>(image(x, j + 1)) - static_cast<double>(image(x, j - 1))));
-}
-
-// The sub-pixel row of the strongest vertical gradient in column x near `row` (± 2 rows).
+// The sub-pixel row of the strongest vertical gradient in column x near `row` (± 2 rows): the
+// gradient norm |l(j+1) - l(j-1)| / 2 (the symmetric derivative), its maximum refined by the
+// parabola. The norms are kept as integers |l(j+1) - l(j-1)|: halving every sample scales the
+// parabola's numerator and denominator alike, so the vertex and the maximum are the same.
 double edge_row(ConstGrayView image, int x, int row) noexcept {
   const int lo = std::max(row - 2, 1);
   const int hi = std::min(row + 2, image.height() - 2);
   if (lo > hi) return row;
+  const std::uint8_t* column = image.data() + x;
+  const std::ptrdiff_t stride = image.stride();
+  const auto norm = [&](int j) {
+    return std::abs(static_cast<int>(column[(j + 1) * stride]) -
+                    static_cast<int>(column[(j - 1) * stride]));
+  };
   int best = lo;
-  double best_norm = -1.0;
+  int best_norm = -1;
   for (int j = lo; j <= hi; ++j) {
-    const double g = gradient_norm(image, x, j);
+    const int g = norm(j);
     if (g > best_norm) {
       best_norm = g;
       best = j;
     }
   }
   if (best - 1 < 1 || best + 1 > image.height() - 2) return best;
-  return best + parabola_peak_offset(gradient_norm(image, x, best - 1), best_norm,
-                                     gradient_norm(image, x, best + 1));
+  return best + parabola_peak_offset(0.5 * norm(best - 1), 0.5 * best_norm, 0.5 * norm(best + 1));
 }
 
 // The average over columns hx - 1, hx, hx + 1.
