@@ -43,6 +43,9 @@ OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
   std::uint64_t best_n0 = total;
   std::uint64_t best_s0 = total_sum;
   for (int t = 0; t < 255; ++t) {
+    // An empty bin leaves both classes, and so the variance, as they were: it cannot be a new
+    // (strictly larger) maximum.
+    if (histogram[static_cast<std::size_t>(t)] == 0) continue;
     n0 += histogram[static_cast<std::size_t>(t)];
     s0 += static_cast<std::uint64_t>(t) * histogram[static_cast<std::size_t>(t)];
     const std::uint64_t n1 = total - n0;

@@ -17,23 +17,35 @@ double edge_row(ConstGrayView image, int x, int row) noexcept {
   const int lo = std::max(row - 2, 1);
   const int hi = std::min(row + 2, image.height() - 2);
   if (lo > hi) return row;
-  const std::uint8_t* column = image.data() + x;
   const std::ptrdiff_t stride = image.stride();
-  const auto norm = [&](int j) {
-    return std::abs(static_cast<int>(column[(j + 1) * stride]) -
-                    static_cast<int>(column[(j - 1) * stride]));
-  };
-  int best = lo;
+  // Rows lo - 1 .. hi + 1 (at most 7), read once.
+  int grey[7];
+  const std::uint8_t* p = image.data() + x + (lo - 1) * stride;
+  const int rows = hi - lo + 3;
+  for (int r = 0; r < rows; ++r, p += stride) grey[r] = *p;
+  int norms[5];
+  int best = 0;
   int best_norm = -1;
-  for (int j = lo; j <= hi; ++j) {
-    const int g = norm(j);
-    if (g > best_norm) {
-      best_norm = g;
+  for (int j = 0; j <= hi - lo; ++j) {
+    norms[j] = std::abs(grey[j + 2] - grey[j]);
+    if (norms[j] > best_norm) {
+      best_norm = norms[j];
       best = j;
     }
   }
-  if (best - 1 < 1 || best + 1 > image.height() - 2) return best;
-  return best + parabola_peak_offset(0.5 * norm(best - 1), 0.5 * best_norm, 0.5 * norm(best + 1));
+  const int best_row = lo + best;
+  if (best_row - 1 < 1 || best_row + 1 > image.height() - 2) return best_row;
+  // The neighbours' norms: inside the scanned range, or one row beyond it (still inside the
+  // image, checked above).
+  const auto norm_at = [&](int j) {
+    if (j >= 0 && j <= hi - lo) return norms[j];
+    const std::uint8_t* c = image.data() + x;
+    const int row_j = lo + j;
+    return std::abs(static_cast<int>(c[(row_j + 1) * stride]) -
+                    static_cast<int>(c[(row_j - 1) * stride]));
+  };
+  return best_row +
+         parabola_peak_offset(0.5 * norm_at(best - 1), 0.5 * best_norm, 0.5 * norm_at(best + 1));
 }
 
 // The average over columns hx - 1, hx, hx + 1.
