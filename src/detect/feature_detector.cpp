@@ -428,8 +428,14 @@ class EdgeFitter {
       for (int i = 0; i < count;) {
         const int u0 = start[i];
         const int u1 = end[i];
+        // The window ends are monotonic in k (the line is; rounding keeps the order), so equal
+        // ends at both extremes mean one run: the usual axis-aligned edge.
         int j = i + 1;
-        while (j < count && start[j] == u0 && end[j] == u1) ++j;
+        if (start[count - 1] == u0 && end[count - 1] == u1) {
+          j = count;
+        } else {
+          while (j < count && start[j] == u0 && end[j] == u1) ++j;
+        }
         const int length = j - i;
         const auto row = [&](int u) { return origin + u * across + i; };
         const std::uint8_t* __restrict r0 = row(u0);
@@ -685,13 +691,17 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
       for (int e = 0; e < 4; ++e) {
         const auto ue = static_cast<std::size_t>(e);
         const bool along_x = kEdges[ue].along_x;
-        for (int k = 0; k < fit.count[ue]; ++k) {
-          if (ws.point_count_ >= ws.points_.size()) break;
-          const auto at = static_cast<std::size_t>(fit.first[ue] + k);
-          const double s = fitter.s()[at];
-          const double t = fitter.t()[at];
-          ws.points_[ws.point_count_++] = along_x ? Vec2{s, t} : Vec2{t, s};
+        const std::size_t room = ws.points_.size() - ws.point_count_;
+        const std::size_t count = std::min(static_cast<std::size_t>(fit.count[ue]), room);
+        const double* __restrict s = fitter.s().data() + fit.first[ue];
+        const double* __restrict t = fitter.t().data() + fit.first[ue];
+        Vec2* __restrict out = ws.points_.data() + ws.point_count_;
+        if (along_x) {
+          for (std::size_t k = 0; k < count; ++k) out[k] = Vec2{s[k], t[k]};
+        } else {
+          for (std::size_t k = 0; k < count; ++k) out[k] = Vec2{t[k], s[k]};
         }
+        ws.point_count_ += count;
       }
     }
     feature.point_count = static_cast<std::uint32_t>(ws.point_count_) - feature.first_point;
