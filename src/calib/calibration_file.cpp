@@ -47,6 +47,67 @@ std::string format_value(const toml::node& node) {
   return "a value";
 }
 
+bool bare_key_char(char c) noexcept {
+  return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
+         c == '-';
+}
+
+Error check_shape(std::string_view text, const std::string& src) {
+  Error errors;
+  int number = 0;
+  std::size_t begin = 0;
+  while (begin <= text.size()) {
+    std::size_t end = text.find('\n', begin);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(begin, end - begin);
+    begin = end + 1;
+    ++number;
+    const std::string where = src + ":" + std::to_string(number) + ": ";
+    std::size_t comment = line.find('#');
+    std::string_view body = line.substr(0, comment);
+    bool bad_char = false;
+    for (const char ch : body) {
+      const auto u = static_cast<unsigned char>(ch);
+      if (u >= 0x80 || (u < 0x20 && ch != '\t' && ch != '\r') || u == 0x7f) bad_char = true;
+    }
+    if (comment != std::string_view::npos) {
+      for (const char ch : line.substr(comment)) {
+        const auto u = static_cast<unsigned char>(ch);
+        if ((u < 0x20 && ch != '\t' && ch != '\r') || u == 0x7f) bad_char = true;
+      }
+    }
+    if (bad_char) {
+      errors.add(where + "a control or non-ASCII character: the calibration file is ASCII text");
+      continue;
+    }
+    std::size_t i = 0;
+    while (i < body.size() && (body[i] == ' ' || body[i] == '\t' || body[i] == '\r')) ++i;
+    if (i == body.size()) continue;
+    std::size_t k = i + (body[i] == '[' ? 1 : 0);
+    const std::size_t key_begin = k;
+    while (k < body.size() && bare_key_char(body[k])) ++k;
+    bool ok = k > key_begin;
+    if (ok && body[i] == '[') {
+      ok = k < body.size() && body[k] == ']';
+      for (std::size_t r = k + 1; ok && r < body.size(); ++r) {
+        ok = body[r] == ' ' || body[r] == '\t' || body[r] == '\r';
+      }
+    } else if (ok) {
+      while (k < body.size() && (body[k] == ' ' || body[k] == '\t')) ++k;
+      ok = k < body.size() && body[k] == '=';
+      // Every value is one number: no arrays or inline tables (nor toml++'s deep recursion).
+      if (ok && body.find_first_of("[{", k) != std::string_view::npos) {
+        errors.add(where + std::string(body.substr(key_begin, k - key_begin)) +
+                   ": must be a number, not an array or table");
+        continue;
+      }
+    }
+    if (!ok) errors.add(where + "expected 'key = value', '[table]' or a comment");
+    if (errors.messages().size() >= 20) break;
+  }
+  return errors;
+}
+
 void line(std::string& out, const char* key, double value) {
   out += key;
   out += " = ";
@@ -105,6 +166,11 @@ std::string calibration_toml(const Calibration& c, const CalibrationResult* resu
 
 Expected<Calibration> parse_calibration(std::string_view text, std::string_view source) {
   const std::string src(source);
+  // The file is flat: each line blank, a comment, `[table]` or `key = value` with a bare key, in
+  // ASCII outside comments. Checking that first also keeps toml++ 3.x away from inputs its parser
+  // mishandles (found by tests/fuzz/calib_file_fuzz.cpp): some non-ASCII whitespace reaches an
+  // unreachable branch, and odd table headers ("[*[", a NUL) trip its internal assertions.
+  if (Error shape = check_shape(text, src); !shape.empty()) return shape;
   toml::table root;
   try {
     root = toml::parse(text, source);

@@ -1,0 +1,129 @@
+// SPDX-License-Identifier: MIT
+// kiloservo calibrate and kiloservo encode end to end: output columns, exit status, messages.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int status;
+  std::string out;
+  std::string err;
+};
+
+class EncodeCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("kiloservo_encode_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  Outcome run(const std::string& args) const {
+    const std::string cmd = std::string(KILOSERVO_BINARY_DIR) + "/kiloservo " + args + " >" +
+                            path("stdout") + " 2>" + path("stderr");
+    const int raw = std::system(cmd.c_str());
+    Outcome r{WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(path("stdout")), slurp(path("stderr"))};
+    fs::remove(path("stdout"));
+    fs::remove(path("stderr"));
+    return r;
+  }
+  static std::string slurp(const std::string& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+  // Frames of the default scene moving at 20 mm/s along x.
+  std::string sequence(int frames) const {
+    std::string list;
+    for (int k = 0; k < frames; ++k) {
+      const std::string image = path("frame" + std::to_string(k) + ".png");
+      const Outcome r = run("render --x-um " + std::to_string(20 * k) +
+                            " --vx-um-s 20000 --frame " + std::to_string(k) + " --out " + image);
+      EXPECT_EQ(r.status, 0) << r.err;
+      list += " " + image;
+    }
+    return list;
+  }
+  fs::path dir_;
+};
+
+std::size_t lines(const std::string& s) {
+  std::size_t n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+TEST_F(EncodeCommand, CalibrateWritesTheFileThatEncodeReads) {
+  const std::string images = sequence(4);
+  const Outcome c = run("calibrate --pitch-um 240 115" + images + " --out " + path("calib.toml"));
+  ASSERT_EQ(c.status, 0) << c.err;
+  for (const char* key : {"um_per_px_x", "um_per_px_y", "rotation_deg", "skew_deg", "k1",
+                          "principal_point_x", "principal_point_y", "rms_residual_px"}) {
+    EXPECT_NE(c.out.find(std::string(key) + " = "), std::string::npos) << key;
+  }
+  EXPECT_NE(c.err.find("warning: the principal point is not observable"), std::string::npos)
+      << c.err;
+  ASSERT_TRUE(fs::exists(path("calib.toml")));
+  const Outcome e = run("encode --calib " + path("calib.toml") + images);
+  ASSERT_EQ(e.status, 0) << e.err;
+  EXPECT_EQ(e.out.substr(0, 23), "image,x_um,y_um,status\n");
+  EXPECT_EQ(lines(e.out), 5u) << e.out;
+  std::istringstream rows(e.out);
+  std::string row;
+  std::getline(rows, row);
+  for (int k = 0; std::getline(rows, row); ++k) {
+    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
+    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
+    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
+    EXPECT_EQ(row.substr(c3 + 1), "ok");
+  }
+}
+
+TEST_F(EncodeCommand, APitchThatDoesNotMatchIsExitTwoWithOneLine) {
+  const std::string images = sequence(1);
+  const Outcome r = run("calibrate --pitch-um 240 240" + images + " --out " + path("c.toml"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(lines(r.err), 1u) << r.err;
+  EXPECT_NE(r.err.find("the pitch does not match the pattern's lattice"), std::string::npos);
+  EXPECT_FALSE(fs::exists(path("c.toml")));
+}
+
+TEST_F(EncodeCommand, TooFewFeaturesIsExitTwoNamingTheImage) {
+  // A 150 px wide crop of the scene holds only one column of complete features.
+  std::ofstream(path("narrow.toml")) << "[camera]\nwidth_px = 150\n";
+  ASSERT_EQ(run("render --config " + path("narrow.toml") + " --out " + path("narrow.png")).status,
+            0);
+  const Outcome r = run("calibrate --pitch-um 240 115 " + path("narrow.png"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("narrow.png: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("calibration needs at least 4, in at least 2 rows and 2 columns"),
+            std::string::npos)
+      << r.err;
+}
+
+TEST_F(EncodeCommand, ACalibrationFileWithAMissingOrWrongKeyIsExitTwo) {
+  const std::string images = sequence(2);
+  std::ofstream(path("bad.toml")) << "um_per_px_x = 3.08\num_per_px_y = \"x\"\n";
+  const Outcome r = run("encode --calib " + path("bad.toml") + images);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("bad.toml: missing key 'k1'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("bad.toml:2: um_per_px_y = \"x\": must be a number"), std::string::npos)
+      << r.err;
+  EXPECT_TRUE(r.out.empty());
+}
+
+}  // namespace
