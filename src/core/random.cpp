@@ -30,6 +30,25 @@ NormalSampler::Tables build_tables() {
     t.w[static_cast<std::size_t>(i)] = dn / kScale;
   }
   for (std::size_t i = 0; i < 128; ++i) t.k_int[i] = static_cast<std::uint32_t>(t.k[i]);
+  // Inverse CDF at the bin edges, by Newton's method on Φ(x) = p (lower half; the upper by
+  // symmetry).
+  auto inverse_cdf = [](double p) {
+    double x = 0.0;
+    for (int iter = 0; iter < 100; ++iter) {
+      const double step = (0.5 * std::erfc(-x / std::sqrt(2.0)) - p) /
+                          (std::exp(-0.5 * x * x) / std::sqrt(2.0 * 3.14159265358979323846));
+      x -= step;
+      if (std::abs(step) < 1e-15) break;
+    }
+    return x;
+  };
+  constexpr std::uint32_t bins = NormalSampler::kBins;
+  for (std::uint32_t k = 1; k <= bins / 2; ++k) {
+    const double x = inverse_cdf(static_cast<double>(k) / bins);
+    t.q[k] = static_cast<float>(x);
+    t.q[bins - k] = static_cast<float>(-x);
+  }
+  for (std::uint32_t k = 1; k + 1 < bins; ++k) t.dq[k] = t.q[k + 1] - t.q[k];
   return t;
 }
 }  // namespace
@@ -37,6 +56,18 @@ NormalSampler::Tables build_tables() {
 const NormalSampler::Tables& NormalSampler::tables() noexcept {
   static const Tables t = build_tables();
   return t;
+}
+
+float NormalSampler::tail(Xoshiro256pp& rng, bool negative) const noexcept {
+  // The Gaussian beyond a = |q[1]|, by Marsaglia's exponential method.
+  const double a = t_->q[kBins - 1];
+  double x = 0.0;
+  double y = 0.0;
+  do {
+    x = -std::log1p(-rng.uniform()) / a;
+    y = -std::log1p(-rng.uniform());
+  } while (y + y < x * x);
+  return static_cast<float>(negative ? -(a + x) : a + x);
 }
 
 double NormalSampler::edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept {

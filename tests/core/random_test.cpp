@@ -59,6 +59,19 @@ TEST(Random, FilledNormalsHaveUnitMomentsAndGaussianTails) {
   EXPECT_NEAR(s4 / n, 3.0, 0.03);
   EXPECT_NEAR(static_cast<double>(beyond2) / n, 0.0455003, 0.0005);
   EXPECT_NEAR(static_cast<double>(beyond35) / n, 4.6525e-4, 0.00006);
+  // The shape: 0.25-wide bins against the exact Gaussian mass (chi-square, 39 degrees of freedom:
+  // 99.9 % of draws of a true Gaussian stay below 73).
+  double chi2 = 0.0;
+  for (int b = -20; b < 20; ++b) {
+    const double lo = b * 0.25, hi = lo + 0.25;
+    const double p = 0.5 * (std::erfc(-hi / std::sqrt(2.0)) - std::erfc(-lo / std::sqrt(2.0)));
+    std::size_t count = 0;
+    for (const float f : v) count += f >= lo && f < hi;
+    const double expected = p * n;
+    chi2 += (static_cast<double>(count) - expected) * (static_cast<double>(count) - expected) /
+            expected;
+  }
+  EXPECT_LT(chi2, 73.0);
 }
 
 TEST(Random, UniformIsInTheHalfOpenUnitInterval) {

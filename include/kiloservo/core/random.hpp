@@ -61,15 +61,22 @@ class Xoshiro256pp {
   std::array<std::uint64_t, 4> s_{};
 };
 
-// Standard normal deviates by the ziggurat method. The tables are built once per process, at
-// the first construction (set-up); drawing is inline on the fast path (~99 % of draws).
+// Standard normal deviates. operator() uses the ziggurat method (exact). fill() is for bulk
+// noise (a camera frame's pixels): inverse-CDF sampling on 4096 equal-probability bins, two
+// deviates per 64-bit draw — each bin's probability is exact, the density inside a bin is taken
+// as flat (a Kolmogorov distance below 1e-5), and the two outer bins (|x| > 3.37) draw from the
+// exact Gaussian tail. The tables are built once per process, at the first construction.
 class NormalSampler {
  public:
+  static constexpr int kBinBits = 12;
+  static constexpr std::uint32_t kBins = 1U << kBinBits;
   struct Tables {
-    std::array<double, 128> k{};             // acceptance bound of each layer, scaled by 2^31
+    std::array<double, 128> k{};             // ziggurat: acceptance bound of each layer, × 2^31
     std::array<std::uint32_t, 128> k_int{};  // the same, as an integer for the fast test
-    std::array<double, 128> w{};             // layer width, scaled by 2^-31
+    std::array<double, 128> w{};             // layer width, × 2^-31
     std::array<double, 128> f{};             // density at the layer's edge
+    std::array<float, kBins + 1> q{};        // inverse CDF at bin edges: q[k] = Φ⁻¹(k / kBins)
+    std::array<float, kBins> dq{};           // q[k + 1] - q[k]
   };
 
   NormalSampler() noexcept : t_(&tables()) {}
@@ -80,19 +87,14 @@ class NormalSampler {
     return draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), layer);
   }
 
-  // Fills `out` with deviates, two from each 64-bit draw: layers from bits 0-6 and 7-13, values
-  // from bits 32-63 and 14-31 (the second has 2^-17 resolution, far below any use here).
   void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {
     std::size_t i = 0;
     for (; i + 1 < n; i += 2) {
       const std::uint64_t bits = rng();
-      out[i] = static_cast<float>(draw(
-          rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), bits & 127U));
-      out[i + 1] = static_cast<float>(
-          draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits) & 0xffffc000U),
-               (bits >> 7) & 127U));
+      out[i] = quantile(rng, static_cast<std::uint32_t>(bits >> 32));
+      out[i + 1] = quantile(rng, static_cast<std::uint32_t>(bits));
     }
-    if (i < n) out[i] = static_cast<float>((*this)(rng));
+    if (i < n) out[i] = quantile(rng, static_cast<std::uint32_t>(rng() >> 32));
   }
 
  private:
@@ -101,8 +103,17 @@ class NormalSampler {
     if (magnitude < t_->k_int[layer]) return static_cast<double>(hz) * t_->w[layer];
     return edge(rng, hz, layer);
   }
+  // 32 random bits: the top 12 choose the bin, the other 20 the place inside it.
+  float quantile(Xoshiro256pp& rng, std::uint32_t u) const noexcept {
+    const std::uint32_t bin = u >> (32 - kBinBits);
+    const float inside =
+        static_cast<float>(u & ((1U << (32 - kBinBits)) - 1U)) * 0x1.0p-20F + 0x1.0p-21F;
+    if (bin - 1U < kBins - 2U) return t_->q[bin] + t_->dq[bin] * inside;
+    return tail(rng, bin == 0);
+  }
   static const Tables& tables() noexcept;
   double edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept;
+  float tail(Xoshiro256pp& rng, bool negative) const noexcept;
   const Tables* t_;
 };
 
