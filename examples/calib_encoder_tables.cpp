@@ -40,9 +40,10 @@ Views render_views(const sim::SceneConfig& scene, const std::vector<Vec2>& stage
   for (std::size_t k = 0; k < stages.size(); ++k) {
     (void)simulator->render(stages[k], {}, k, image.view());
     (void)detect::detect(image.view(), config, ws);
-    calib::CalibrationView view{"frame" + std::to_string(k), {}};
+    calib::CalibrationView view{"frame" + std::to_string(k), {}, {}};
     for (const auto& f : ws.features()) {
       view.centres_px.push_back(f.centre_px);
+      view.sizes_px.push_back({f.width_px, f.height_px});
       double best = 1e9;
       for (const auto& t : simulator->truth())
         best = std::min(best, norm(f.centre_px - t.centre_px));

@@ -31,23 +31,88 @@ Mat2 linear_part(double sx, double sy, double theta, double skew) noexcept {
   return {cs / sx, cs * m01 - sn * m11, sn / sx, sn * m01 + cs * m11};
 }
 
-Vec2 model(const Eigen::VectorXd& p, const Observation& o, double r2_inverse) noexcept {
+// The least-squares line t = a + b·s through the points (s, t).
+struct Line {
+  double a = 0.0, b = 0.0;
+};
+Line fit_line(const double* s, const double* t, int n) noexcept {
+  double ms = 0, mt = 0;
+  for (int i = 0; i < n; ++i) {
+    ms += s[i];
+    mt += t[i];
+  }
+  ms /= n;
+  mt /= n;
+  double sst = 0, sss = 0;
+  for (int i = 0; i < n; ++i) {
+    sst += (s[i] - ms) * (t[i] - mt);
+    sss += (s[i] - ms) * (s[i] - ms);
+  }
+  const double b = sss > 0 ? sst / sss : 0.0;
+  return {mt - b * ms, b};
+}
+
+// Feature geometry for the edge-fit centre: half size in µm (0: the plain image of the centre).
+struct FeatureShape {
+  Vec2 half_um;
+  double corner_margin_px = 3.0;
+};
+
+Vec2 model(const Eigen::VectorXd& p, const Observation& o, double r2_inverse,
+           const FeatureShape& shape) noexcept {
   const Mat2 a = linear_part(p[kSx], p[kSy], p[kTheta], p[kSkew]);
   const auto t = static_cast<Eigen::Index>(kCamera + 2 * o.view);
-  const Vec2 r = a * (o.lattice_um + Vec2{p[t], p[t + 1]});
+  const Vec2 centre_um = o.lattice_um + Vec2{p[t], p[t + 1]};
   const Vec2 c{p[kCx], p[kCy]};
-  return c + (1.0 + p[kK1] * dot(r, r) * r2_inverse) * r;
+  const auto distort = [&](Vec2 d_um) {
+    const Vec2 r = a * d_um;
+    return c + (1.0 + p[kK1] * dot(r, r) * r2_inverse) * r;
+  };
+  if (shape.half_um.x <= 0.0 || p[kK1] == 0.0) return distort(centre_um);
+  // Lines through 8 points of each distorted edge, as edge-fit fits them, and their crossings.
+  constexpr int kPoints = 8;
+  const Vec2 h = shape.half_um;
+  const Vec2 corners[4] = {centre_um + Vec2{-h.x, -h.y}, centre_um + Vec2{h.x, -h.y},
+                           centre_um + Vec2{-h.x, h.y}, centre_um + Vec2{h.x, h.y}};
+  // top: TL→TR, bottom: BL→BR (t = y over s = x); left: TL→BL, right: TR→BR (t = x over s = y).
+  const int ends[4][2] = {{0, 1}, {2, 3}, {0, 2}, {1, 3}};
+  Line lines[4];
+  for (int e = 0; e < 4; ++e) {
+    const Vec2 from = corners[ends[e][0]];
+    const Vec2 to = corners[ends[e][1]];
+    const double length_px = norm(a * (to - from));
+    const double skip = std::min(shape.corner_margin_px / std::max(length_px, 1e-9), 0.4);
+    double s[kPoints], tt[kPoints];
+    for (int i = 0; i < kPoints; ++i) {
+      const double lambda = skip + (1.0 - 2.0 * skip) * (i + 0.5) / kPoints;
+      const Vec2 u = distort(from + lambda * (to - from));
+      s[i] = e < 2 ? u.x : u.y;
+      tt[i] = e < 2 ? u.y : u.x;
+    }
+    lines[e] = fit_line(s, tt, kPoints);
+  }
+  Vec2 sum;
+  for (int hz = 0; hz < 2; ++hz) {
+    for (int vt = 2; vt < 4; ++vt) {
+      const Line& l = lines[hz];
+      const Line& m = lines[vt];
+      const double x = (m.a + m.b * l.a) / (1.0 - m.b * l.b);
+      sum += Vec2{x, l.a + l.b * x};
+    }
+  }
+  return 0.25 * sum;
 }
 
 struct Problem {
   std::vector<Observation> observations;
   double r2_inverse = 0.0;
+  FeatureShape shape;
   std::vector<bool> free;  // per parameter
 
   [[nodiscard]] Eigen::VectorXd residual(const Eigen::VectorXd& p) const {
     Eigen::VectorXd r(static_cast<Eigen::Index>(2 * observations.size()));
     for (std::size_t k = 0; k < observations.size(); ++k) {
-      const Vec2 u = model(p, observations[k], r2_inverse) - observations[k].image_px;
+      const Vec2 u = model(p, observations[k], r2_inverse, shape) - observations[k].image_px;
       r[static_cast<Eigen::Index>(2 * k)] = u.x;
       r[static_cast<Eigen::Index>(2 * k + 1)] = u.y;
     }
@@ -185,6 +250,7 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   Error errors;
   Problem problem;
   CalibrationResult result;
+  std::vector<Vec2> sizes;  // feature sizes (px), for the edge-fit centre
   for (std::size_t v = 0; v < views.size(); ++v) {
     auto indexed =
         index_lattice(views[v].centres_px, width_px, height_px, views[v].name, options.indexing);
@@ -192,6 +258,8 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
       errors.merge(indexed.error());
       continue;
     }
+    for (std::size_t q = 0; q < views[v].sizes_px.size(); ++q)
+      sizes.push_back(views[v].sizes_px[q]);
     for (const auto& point : indexed->points) {
       problem.observations.push_back(
           {{point.index.i * options.pitch_x_um, point.index.j * options.pitch_y_um},
@@ -257,6 +325,18 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   result.linear = linear;
 
   // Step 2, nonlinear.
+  if (options.model_edge_fit_centre && !sizes.empty()) {
+    std::vector<double> w, h;
+    for (const Vec2& s : sizes) {
+      w.push_back(s.x);
+      h.push_back(s.y);
+    }
+    std::nth_element(w.begin(), w.begin() + static_cast<std::ptrdiff_t>(w.size() / 2), w.end());
+    std::nth_element(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(h.size() / 2), h.end());
+    problem.shape.half_um = {0.5 * w[w.size() / 2] * linear.um_per_px_x,
+                             0.5 * h[h.size() / 2] * linear.um_per_px_y};
+    problem.shape.corner_margin_px = options.corner_margin_px;
+  }
   const double radius = linear.distortion_radius_px;
   problem.r2_inverse = 1.0 / (radius * radius);
   Eigen::VectorXd p(kCamera + 2 * k_views);
@@ -359,8 +439,11 @@ Expected<CalibrationResult> calibrate_images(std::span<const ConstGrayView> imag
       errors.add(names[k] + ": detection: " + detect::to_string(status));
       continue;
     }
-    CalibrationView view{names[k], {}};
-    for (const auto& f : workspace.features()) view.centres_px.push_back(f.centre_px);
+    CalibrationView view{names[k], {}, {}};
+    for (const auto& f : workspace.features()) {
+      view.centres_px.push_back(f.centre_px);
+      view.sizes_px.push_back({f.width_px, f.height_px});
+    }
     views.push_back(std::move(view));
   }
   if (!errors.empty()) return errors;

@@ -39,8 +39,11 @@ std::vector<CalibrationView> views_of(const sim::SceneConfig& scene,
   for (std::size_t k = 0; k < stages.size(); ++k) {
     EXPECT_EQ(simulator->render(stages[k], {}, k, image.view()), sim::RenderStatus::ok);
     EXPECT_EQ(detect::detect(image.view(), config, ws), detect::DetectStatus::ok);
-    CalibrationView view{"frame" + std::to_string(k), {}};
-    for (const auto& f : ws.features()) view.centres_px.push_back(f.centre_px);
+    CalibrationView view{"frame" + std::to_string(k), {}, {}};
+    for (const auto& f : ws.features()) {
+      view.centres_px.push_back(f.centre_px);
+      view.sizes_px.push_back({f.width_px, f.height_px});
+    }
     views.push_back(std::move(view));
   }
   return views;
@@ -74,6 +77,20 @@ TEST(PatternCalibration, FullFramesRecoverScaleRotationSkewAndDistortion) {
   for (const auto& w : result->warnings) ADD_FAILURE() << "unexpected warning: " << w;
 }
 
+TEST(PatternCalibration, StrongDistortionDoesNotBiasTheScale) {
+  const std::uint64_t seed = 6;
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  sim::SceneConfig scene = full_frame_scene();
+  scene.camera.k1 = 0.005;  // the corners move by 2 px
+  scene.camera.rotation_deg = -1.3;
+  auto result = calibrate(views_of(scene, stage_positions(6, seed)), 640, 480, {});
+  ASSERT_TRUE(result) << result.error().what();
+  EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 50e-6);
+  EXPECT_LT(std::abs(result->params.um_per_px_y / 3.11 - 1.0), 50e-6);
+  EXPECT_LT(std::abs(result->params.rotation_deg + 1.3), 0.005);
+  EXPECT_NEAR(result->params.k1, 0.005, 0.1 * 0.005);
+}
+
 TEST(PatternCalibration, AStripWarnsThatDistortionAndPrincipalPointAreNotObservable) {
   const sim::SceneConfig scene;  // the default 619 × 75 strip
   const auto views = views_of(scene, {{0, 0}, {37, 3}, {-91, -4}});
@@ -103,7 +120,7 @@ TEST(PatternCalibration, ToleratesMissingFeaturesASpuriousBlobAndTheBorder) {
 }
 
 TEST(PatternCalibration, TooFewFeaturesIsAnErrorNamingTheImage) {
-  std::vector<CalibrationView> views{{"tiny.png", {{10, 10}, {88, 10}, {10, 47}}}};
+  std::vector<CalibrationView> views{{"tiny.png", {{10, 10}, {88, 10}, {10, 47}}, {}}};
   auto result = calibrate(views, 619, 75, CalibrationOptions{});
   ASSERT_FALSE(result);
   EXPECT_NE(result.error().what().find("tiny.png: 3 features on the lattice: calibration needs at "

@@ -42,6 +42,13 @@ struct CalibrationOptions {
   double max_k1_corner_std_px = 0.05;
   double max_principal_point_std_px = 20.0;
   int max_iterations = 200;
+  // Distortion bends a feature's edges: the crossing of straight lines fitted to them is not the
+  // image of its centre (0.04 px at 300 px from the centre when the corners move 2 px, enough
+  // for 120 ppm of scale). With the features' sizes the model follows the detector instead:
+  // straight lines through the distorted edges, `corner_margin_px` short of the corners, and the
+  // mean of their four crossings.
+  bool model_edge_fit_centre = true;
+  double corner_margin_px = 3.0;
   LatticeIndexingOptions indexing;
 };
 
@@ -49,6 +56,9 @@ struct CalibrationOptions {
 struct CalibrationView {
   std::string name;  // for messages
   std::vector<Vec2> centres_px;
+  // Optional: each feature's width and height (px). With them the model predicts the centre the
+  // edge-fit detector measures on a distorted feature (see CalibrationOptions).
+  std::vector<Vec2> sizes_px;
 };
 
 struct ParameterStd {
