@@ -4,7 +4,10 @@
 // An edge is t = c0 + c1·(s - s_ref): s runs along the edge (x for the top and bottom edges, y for
 // the left and right ones) and t across it. The fit is least squares, then points farther than
 // max(k·1.4826·MAD, tolerance) from the line are rejected and the line refitted, twice: dust,
-// scratches and defects on an edge move a few points far, not the line.
+// scratches and defects on an edge move a few points far, not the line. The median is selected
+// only when some point could fail the gate (a counting pass proves otherwise for a clean edge),
+// and the sums are taken relative to the first point in vector lanes: the result is that of the
+// plain two-pass definition to ~1e-13 px (tests/detect/edge_fit_test.cpp checks it).
 //
 // Real-time contract: noexcept, no allocation (the caller passes the scratch span).
 #pragma once
