@@ -159,11 +159,20 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
   // 1-D coverage of [centre - half, centre + half] along one axis, moving by `m` over the exposure.
   auto profile = [sigma](std::vector<float>& out, int from, int to, double centre, double hw,
                          double m) {
+    // Pixels whose whole support lies inside the feature, beyond the Gaussian's tail from both
+    // edges over the whole exposure, are covered exactly: only the two edge bands need the
+    // closed form.
+    const double settle = kTailSigmas * sigma + 0.5 * std::abs(m) + 0.5;
+    const double inner_lo = centre - hw + settle;
+    const double inner_hi = centre + hw - settle;
     for (int u = from; u <= to; ++u) {
       const double ud = static_cast<double>(u);
       out[static_cast<std::size_t>(u)] =
-          static_cast<float>(detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
-                             detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma));
+          (ud >= inner_lo && ud <= inner_hi)
+              ? 1.0F
+              : static_cast<float>(
+                    detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
+                    detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma));
     }
   };
   auto accumulate = [&](double weight) {
