@@ -30,3 +30,13 @@ if(OpenCV_FOUND)
   target_include_directories(detect_benchmark SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_compile_definitions(detect_benchmark PRIVATE KILOSERVO_HAVE_OPENCV)
 endif()
+
+# detect: tracking detection (windows around predicted edges) beside full-frame detection.
+add_executable(tracking_benchmark tracking_benchmark.cpp)
+target_link_libraries(tracking_benchmark PRIVATE kiloservo::detect kiloservo::sim benchmark::benchmark)
+kiloservo_warnings(tracking_benchmark)
+
+# control: the closed loop in simulation against real time, beside its renderer and plant alone.
+add_executable(closed_loop_benchmark closed_loop_benchmark.cpp)
+target_link_libraries(closed_loop_benchmark PRIVATE kiloservo::control benchmark::benchmark)
+kiloservo_warnings(closed_loop_benchmark)

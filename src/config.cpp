@@ -10,6 +10,7 @@ io::ConfigSchema schema_for(Config& config) {
   io::ConfigSchema schema;
   sim::bind(schema, config.scene);
   sim::bind(schema, config.stage);
+  control::bind(schema, config.control);
   schema.add("task.mode", &config.task.mode, {"constant-velocity", "stop-and-go"}, "servoing task");
   schema.add("task.velocity_um_s", &config.task.velocity_um_s, io::Bounds{0, 1e6, true},
              "constant-velocity speed, µm/s");
@@ -23,6 +24,9 @@ Expected<Config> parse_config(std::string_view toml_text, std::string_view sourc
   auto schema = schema_for(config);
   if (auto applied = schema.apply(toml_text, source); !applied) return applied.error();
   Error errors = sim::validate(config.scene);
+  errors.merge(sim::validate(config.stage));
+  errors.merge(control::validate(config.control, 1.0 / config.scene.camera.fps,
+                                 config.scene.camera.exposure_s));
   if (!errors.empty()) {
     Error named;
     for (const auto& m : errors.messages()) named.add(std::string(source) + ": " + m);

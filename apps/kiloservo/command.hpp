@@ -27,5 +27,8 @@ Command add_config_command(CLI::App& parent);
 Command add_plan_command(CLI::App& parent);
 Command add_render_command(CLI::App& parent);
 Command add_detect_command(CLI::App& parent);
+Command add_calibrate_command(CLI::App& parent);
+Command add_encode_command(CLI::App& parent);
+Command add_simulate_command(CLI::App& parent);
 
 }  // namespace kiloservo::apps

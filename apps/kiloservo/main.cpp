@@ -26,6 +26,9 @@ int main(int argc, char** argv) {
       add_plan_command(app),
       add_render_command(app),
       add_detect_command(app),
+      add_calibrate_command(app),
+      add_encode_command(app),
+      add_simulate_command(app),
   };
   try {
     app.parse(argc, argv);

@@ -6,6 +6,7 @@
 
 #include <string>
 
+#include "kiloservo/control/control_config.hpp"
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/sim/scene_config.hpp"
 #include "kiloservo/sim/stage_config.hpp"
@@ -21,6 +22,7 @@ struct Config {
   sim::SceneConfig scene;
   sim::StageConfig stage;
   TaskConfig task;
+  control::ControlConfig control;
 };
 
 // The embedded default; `path` empty means no file.
