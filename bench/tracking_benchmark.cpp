@@ -72,6 +72,26 @@ void BM_TrackingDetection_Sequence(benchmark::State& state) {
   state.counters["features"] = static_cast<double>(ws.features().size());
 }
 
+// One frame over and over (cache-hot, no fallbacks): the windows' arithmetic alone.
+void BM_TrackingDetection_StillFrame(benchmark::State& state) {
+  const Sequence s = rendered(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  detect::TrackingConfig config;
+  config.detector.max_features = 8192;
+  detect::TrackingWorkspace ws(config, s.frames[0].width(), s.frames[0].height());
+  (void)detect::track(s.frames[0].view(), {}, config, ws);
+  for (auto _ : state) benchmark::DoNotOptimize(detect::track(s.frames[0].view(), {}, config, ws));
+  state.counters["full_detections"] = static_cast<double>(ws.full_detections());
+}
+void BM_FullDetection_StillFrame(benchmark::State& state) {
+  const Sequence s = rendered(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  detect::DetectorConfig config;
+  config.max_features = 8192;
+  detect::DetectorWorkspace ws(config, s.frames[0].width(), s.frames[0].height());
+  for (auto _ : state) benchmark::DoNotOptimize(detect::detect(s.frames[0].view(), config, ws));
+}
+
+BENCHMARK(BM_FullDetection_StillFrame)->Args({619, 75});
+BENCHMARK(BM_TrackingDetection_StillFrame)->Args({619, 75});
 BENCHMARK(BM_FullDetection_Sequence)->Args({619, 75})->Args({640, 480});
 BENCHMARK(BM_TrackingDetection_Sequence)->Args({619, 75})->Args({640, 480});
 

@@ -47,6 +47,44 @@ std::string format_value(const toml::node& node) {
   return "a value";
 }
 
+std::string_view trim(std::string_view v) noexcept {
+  while (!v.empty() && (v.front() == ' ' || v.front() == '\t')) v.remove_prefix(1);
+  while (!v.empty() && (v.back() == ' ' || v.back() == '\t' || v.back() == '\r')) {
+    v.remove_suffix(1);
+  }
+  return v;
+}
+
+bool digits(std::string_view v, std::size_t& i) noexcept {
+  const std::size_t from = i;
+  while (i < v.size() && ((v[i] >= '0' && v[i] <= '9') || (v[i] == '_' && i > from))) ++i;
+  return i > from && v[i - 1] != '_';
+}
+
+// A TOML decimal number, inf or nan, a boolean, or a one-line string without escapes.
+bool plain_value(std::string_view v) noexcept {
+  if (v.empty()) return false;
+  if (v == "true" || v == "false") return true;
+  if (v.size() >= 2 && (v.front() == '"' || v.front() == '\'') && v.back() == v.front()) {
+    const std::string_view inner = v.substr(1, v.size() - 2);
+    return inner.find(v.front()) == std::string_view::npos &&
+           inner.find('\\') == std::string_view::npos;
+  }
+  std::size_t i = (v[0] == '+' || v[0] == '-') ? 1 : 0;
+  if (v.substr(i) == "inf" || v.substr(i) == "nan") return true;
+  if (!digits(v, i)) return false;
+  if (i < v.size() && v[i] == '.') {
+    ++i;
+    if (!digits(v, i)) return false;
+  }
+  if (i < v.size() && (v[i] == 'e' || v[i] == 'E')) {
+    ++i;
+    if (i < v.size() && (v[i] == '+' || v[i] == '-')) ++i;
+    if (!digits(v, i)) return false;
+  }
+  return i == v.size();
+}
+
 bool bare_key_char(char c) noexcept {
   return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
          c == '-';
@@ -63,7 +101,20 @@ Error check_shape(std::string_view text, const std::string& src) {
     begin = end + 1;
     ++number;
     const std::string where = src + ":" + std::to_string(number) + ": ";
-    std::size_t comment = line.find('#');
+    // A comment starts at a '#' outside a quoted string.
+    std::size_t comment = std::string_view::npos;
+    char quote = 0;
+    for (std::size_t c = 0; c < line.size() && comment == std::string_view::npos; ++c) {
+      if (quote == 0 && line[c] == '#') {
+        comment = c;
+      } else if (quote == 0 && (line[c] == '"' || line[c] == '\'')) {
+        quote = line[c];
+      } else if (quote == '"' && line[c] == '\\') {
+        ++c;
+      } else if (quote != 0 && line[c] == quote) {
+        quote = 0;
+      }
+    }
     std::string_view body = line.substr(0, comment);
     bool bad_char = false;
     for (const char ch : body) {
@@ -93,12 +144,15 @@ Error check_shape(std::string_view text, const std::string& src) {
         ok = body[r] == ' ' || body[r] == '\t' || body[r] == '\r';
       }
     } else if (ok) {
+      const std::string key(body.substr(key_begin, k - key_begin));
       while (k < body.size() && (body[k] == ' ' || body[k] == '\t')) ++k;
       ok = k < body.size() && body[k] == '=';
-      // Every value is one number: no arrays or inline tables (nor toml++'s deep recursion).
-      if (ok && body.find_first_of("[{", k) != std::string_view::npos) {
-        errors.add(where + std::string(body.substr(key_begin, k - key_begin)) +
-                   ": must be a number, not an array or table");
+      // Every value is one number (a string or boolean reads as the wrong type). Anything else
+      // is refused here, before toml++ sees it: its date-time, array and escape parsers assert
+      // on some malformed inputs.
+      if (ok && !plain_value(trim(body.substr(k + 1)))) {
+        errors.add(where + key + " = " + std::string(trim(body.substr(k + 1))) +
+                   ": must be a number");
         continue;
       }
     }

@@ -31,12 +31,19 @@ struct LevelFit {
     v += value;
     sv += at * value;
   }
-  [[nodiscard]] double at(double where) const noexcept {
+  // The level along the edge, v(s) = v0 + slope·s: linear when the samples span enough of it.
+  struct Line {
+    double v0;
+    double slope;
+    [[nodiscard]] double at(double where) const noexcept { return v0 + slope * where; }
+  };
+  [[nodiscard]] Line line() const noexcept {
     const double ms = s / n;
     const double mv = v / n;
     const double var = ss / n - ms * ms;
-    if (n < 8 || var < 4.0) return mv;
-    return mv + (sv / n - ms * mv) / var * (where - ms);
+    if (n < 8 || var < 4.0) return {mv, 0.0};
+    const double slope = (sv / n - ms * mv) / var;
+    return {mv - slope * ms, slope};
   }
 };
 
@@ -124,6 +131,52 @@ struct TrackingAccess {
       double* lengths = ws.lengths_.data() + stride * e;
       double* outside = ws.outside_.data() + stride * e;
       std::size_t n = 0;
+      // The fast path: every window and level pixel of the edge inside the image, and a window of
+      // a whole number of pixels (2h = m): m − 1 whole pixels and two partial ones that add to 1.
+      const int across = (along_x ? image.height() : image.width()) - 1;
+      const double t_a = lines[e].at(s_lo), t_b = lines[e].at(s_hi);
+      const int whole_m = static_cast<int>(2.0 * h);
+      if (whole_m == 2.0 * h && std::min(t_a, t_b) - h - 3.0 >= 0.0 &&
+          std::max(t_a, t_b) + h + 3.0 <= across && s_hi - s_lo + 1 <= static_cast<int>(stride)) {
+        const std::ptrdiff_t along = along_x ? 1 : image.stride();   // next k
+        const std::ptrdiff_t step_u = along_x ? image.stride() : 1;  // next u
+        const std::uint8_t* base = image.data();
+        LevelFit& sub = substrate[e];
+        LevelFit& fea = feature[e];
+        for (int k = s_lo; k <= s_hi; k += step) {
+          const double t0 = lines[e].at(k);
+          const double lo = t0 - h;
+          const int u0 = floor_int(lo + 0.5);
+          const double w0 = u0 + 0.5 - lo;
+          const std::uint8_t* q = base + k * along + u0 * step_u;
+          int whole = 0;
+          for (int i = 1; i < whole_m; ++i) whole += q[i * step_u];
+          s[n] = k;
+          t[n] = t0;
+          half[n] = h;
+          sums[n] = w0 * q[0] + whole + (1.0 - w0) * q[whole_m * step_u];
+          lengths[n] = 2.0 * h;
+          outside[n] = 0.0;
+          ++n;
+          const std::uint8_t* line0 = base + k * along;
+          const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
+          const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
+          const double b2 = line0[ub * step_u] + line0[(ub + away) * step_u];
+          const double f2 = line0[uf * step_u] + line0[(uf - away) * step_u];
+          sub.n += 2.0;
+          sub.s += 2.0 * k;
+          sub.ss += 2.0 * k * k;
+          sub.v += b2;
+          sub.sv += k * b2;
+          fea.n += 2.0;
+          fea.s += 2.0 * k;
+          fea.ss += 2.0 * k * k;
+          fea.v += f2;
+          fea.sv += k * f2;
+        }
+        counts[e] = n;
+        continue;
+      }
       for (int k = s_lo; k <= s_hi && n < stride; k += step) {
         const PixelLine line = profile(image, along_x, k);
         const double t0 = lines[e].at(k);
@@ -166,9 +219,11 @@ struct TrackingAccess {
       const double* sums = ws.sums_.data() + stride * e;
       const double* lengths = ws.lengths_.data() + stride * e;
       const double* outside = ws.outside_.data() + stride * e;
+      const LevelFit::Line b_line = own_sub ? sub->line() : LevelFit::Line{sub->v / sub->n, 0.0};
+      const LevelFit::Line f_line = own_fea ? fea->line() : LevelFit::Line{fea->v / fea->n, 0.0};
       for (std::size_t i = 0; i < n; ++i) {
-        const double b = own_sub ? sub->at(s[i]) : sub->v / sub->n;
-        const double f = own_fea ? fea->at(s[i]) : fea->v / fea->n;
+        const double b = b_line.at(s[i]);
+        const double f = f_line.at(s[i]);
         if (std::abs(f - b) < 1.0) return false;
         const WindowSum sum{sums[i], lengths[i], outside[i]};
         t[i] = area_edge_position(sum, t[i] - half[i], t[i] + half[i], b, f, kFeatureAfter[e]);

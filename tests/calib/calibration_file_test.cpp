@@ -85,6 +85,24 @@ TEST(CalibrationFile, WrongTypesRangesAndUnknownKeysAreNamedWithTheirLine) {
   EXPECT_EQ(c.error().messages().size(), 4u) << what;
 }
 
+TEST(CalibrationFile, ValuesThatAreNotNumbersAndOddLinesAreRefusedWithTheirLine) {
+  std::string text = kGood;
+  text.replace(text.find("k1 = 0.001"), 10, "k1 = [0.001]");
+  text.replace(text.find("skew_deg = 0.1"), 14, "skew_deg = 1979-05-27");
+  text += "[*[\n\xc2\xa0x = 1\n";
+  auto c = parse_calibration(text, "calib.toml");
+  ASSERT_FALSE(c);
+  const std::string what = c.error().what();
+  EXPECT_NE(what.find("calib.toml:5: k1 = [0.001]: must be a number"), std::string::npos) << what;
+  EXPECT_NE(what.find("calib.toml:4: skew_deg = 1979-05-27: must be a number"), std::string::npos)
+      << what;
+  EXPECT_NE(what.find("calib.toml:13: expected 'key = value', '[table]' or a comment"),
+            std::string::npos)
+      << what;
+  EXPECT_NE(what.find("calib.toml:14: a control or non-ASCII character"), std::string::npos)
+      << what;
+}
+
 TEST(CalibrationFile, ASyntaxErrorAndAMissingFileAreErrors) {
   EXPECT_FALSE(parse_calibration("um_per_px_x = = 3\n", "calib.toml"));
   auto missing = read_calibration("/nonexistent/dir/calib.toml");
