@@ -6,11 +6,7 @@
 #include <cmath>
 #include <limits>
 
-#include "kiloservo/control/constant_velocity.hpp"
-#include "kiloservo/control/pid.hpp"
-#include "kiloservo/control/stop_and_go.hpp"
 #include "kiloservo/core/image.hpp"
-#include "kiloservo/encoder/frame_encoder.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/xy_stage.hpp"
 
@@ -29,36 +25,252 @@ double percentile(std::vector<double> v, double p) {
 bool finite(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
 
 // The controlled stop: brake the last known velocity open loop, then no force.
-struct SafeStop {
-  bool active = false;
-  Vec2 velocity_um_s;  // the model's estimate, integrated down
-  Vec2 force(const FeedForwardModel& mx, const FeedForwardModel& my, double decel_m_s2,
-             double dt_s) {
-    Vec2 f;
-    double* v[2] = {&velocity_um_s.x, &velocity_um_s.y};
-    double* out[2] = {&f.x, &f.y};
-    const FeedForwardModel* m[2] = {&mx, &my};
-    for (int i = 0; i < 2; ++i) {
-      const double vel = *v[i] * 1e-6;
-      if (std::abs(vel) < 1e-6) {
-        *v[i] = 0.0;
-        continue;
-      }
-      const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / dt_s), vel);
-      // Friction already brakes: the motor adds only what the deceleration needs beyond it.
-      const double friction =
-          m[i]->viscous_n_s_per_m * vel + m[i]->coulomb_n * std::tanh(vel / 5e-5);
-      double force = m[i]->mass_kg * a + friction;
-      if (force * vel > 0.0) force = 0.0;  // never push along the motion
-      *out[i] = force;
-      *v[i] = (vel + (force - friction) / m[i]->mass_kg * dt_s) * 1e6;
-      if (*v[i] * vel < 0.0) *v[i] = 0.0;
+Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwardModel& my,
+                double decel_m_s2, double dt_s) noexcept {
+  Vec2 f;
+  double* v[2] = {&velocity_um_s.x, &velocity_um_s.y};
+  double* out[2] = {&f.x, &f.y};
+  const FeedForwardModel* m[2] = {&mx, &my};
+  for (int i = 0; i < 2; ++i) {
+    const double vel = *v[i] * 1e-6;
+    if (std::abs(vel) < 1e-6) {
+      *v[i] = 0.0;
+      continue;
     }
-    return f;
+    const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / dt_s), vel);
+    // Friction already brakes: the motor adds only what the deceleration needs beyond it.
+    const double friction = m[i]->viscous_n_s_per_m * vel + m[i]->coulomb_n * std::tanh(vel / 5e-5);
+    double force = m[i]->mass_kg * a + friction;
+    if (force * vel > 0.0) force = 0.0;  // never push along the motion
+    *out[i] = force;
+    *v[i] = (vel + (force - friction) / m[i]->mass_kg * dt_s) * 1e6;
+    if (*v[i] * vel < 0.0) *v[i] = 0.0;
   }
-};
+  return f;
+}
 
 }  // namespace
+
+Expected<ServoLoop> ServoLoop::create(const ClosedLoopConfig& cfg) {
+  Error errors;
+  const double T = 1.0 / cfg.scene.camera.fps;
+  const double exposure = cfg.scene.camera.exposure_s;
+  errors.merge(sim::validate(cfg.scene));
+  errors.merge(sim::validate(cfg.stage));
+  errors.merge(validate(cfg.control, T, exposure));
+  if (cfg.max_skipped_frames < 0 || cfg.max_skipped_frames > 1000) {
+    errors.add("loop: max_skipped_frames = " + std::to_string(cfg.max_skipped_frames) +
+               ": must be in [0, 1000]");
+  }
+  if (!errors.empty()) return errors;
+  ServoLoop s;
+  s.config_ = cfg;
+  s.period_s_ = T;
+  const calib::CameraParams params = sim::camera_params(cfg.scene.camera);
+  auto camera = calib::TelecentricCamera::create(params);
+  if (!camera) return camera.error();
+  s.camera_.emplace(std::move(*camera));
+  encoder::FrameEncoderConfig fec;
+  fec.encoder.pitch_x_um = cfg.scene.pattern.pitch_x_um;
+  fec.encoder.pitch_y_um = cfg.scene.pattern.pitch_y_um;
+  auto frame_encoder = encoder::FrameEncoder::create(fec, *s.camera_, cfg.scene.camera.width_px,
+                                                     cfg.scene.camera.height_px);
+  if (!frame_encoder) return frame_encoder.error();
+  s.encoder_.emplace(std::move(*frame_encoder));
+  auto sg = StopAndGo::create(stop_and_go_config(cfg.control, params, T, exposure));
+  if (!sg) return sg.error();
+  s.sg_.emplace(std::move(*sg));
+  ConstantVelocityConfig cvc;
+  cvc.v_desired_um_s = cfg.velocity_um_s;
+  cvc.horizon = cfg.control.horizon;
+  cvc.run_up_s = cfg.control.run_up_s;
+  s.delay_s_ = control::sample_to_force_delay_s(cfg.control, exposure);
+  cvc.feedforward_lead_s = s.delay_s_ + 0.5 * T;
+  auto cv = ConstantVelocity::create(cvc);
+  if (!cv) return cv.error();
+  s.cv_.emplace(std::move(*cv));
+  s.mx_ = feedforward_model(cfg.stage.x);
+  s.my_ = feedforward_model(cfg.stage.y);
+  s.ax_ = AxisController(tune(cfg.control, cfg.stage.x), s.mx_, T, cfg.control.feedforward);
+  s.ay_ = AxisController(tune(cfg.control, cfg.stage.y), s.my_, T, cfg.control.feedforward);
+  s.row_.reserve(64);
+  s.reset();
+  return s;
+}
+
+void ServoLoop::reset() noexcept {
+  encoder_->home({0.0, 0.0}, {0.0, 0.0});
+  sg_->reset();
+  ax_.reset();
+  ay_.reset();
+  row_.clear();
+  out_ = ServoOutput{};
+  row_y_um_ = std::numeric_limits<double>::quiet_NaN();
+  leading_x_um_ = -std::numeric_limits<double>::infinity();
+  last_t_s_ = 0.0;
+  last_meas_um_ = {};
+  last_velocity_um_s_ = {};
+  coast_frames_ = 0;
+  skipped_in_row_ = 0;
+  started_ = false;
+  stop_active_ = false;
+  stop_velocity_um_s_ = {};
+  faults_ = 0;
+  steps_seen_ = 0;
+  first_fault_ = nullptr;
+  first_fault_t_s_ = 0.0;
+}
+
+void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) noexcept {
+  const bool cv_mode = config_.mode == LoopMode::kConstantVelocity;
+  const Vec2 pitch{config_.scene.pattern.pitch_x_um, config_.scene.pattern.pitch_y_um};
+  const double v_des = config_.velocity_um_s;
+  out_.servoed = true;
+  if (cv_mode) {
+    bool entered = false;
+    if (measured) {
+      const auto features = encoder_->tracking().features();
+      // The row's features in stage coordinates: where the stage puts the camera centre on them.
+      row_.clear();
+      if (std::isnan(row_y_um_)) {
+        double best = 1e300;
+        for (const auto& f : features) {
+          const Vec2 d = camera_->to_product(f.centre_px);
+          if (std::abs(d.y) < best) {
+            best = std::abs(d.y);
+            row_y_um_ = meas.y + d.y;
+          }
+        }
+      }
+      double lead = -std::numeric_limits<double>::infinity();
+      for (const auto& f : features) {
+        const Vec2 d = camera_->to_product(f.centre_px);
+        const Vec2 s = meas + d;
+        if (std::abs(s.y - row_y_um_) > 0.5 * pitch.y) continue;
+        row_.push_back({s.x, s.y});
+        lead = std::max(lead, s.x * (v_des > 0 ? 1.0 : -1.0));
+      }
+      // Beyond the view: the lattice (the calibration's pitch) from the farthest one seen.
+      if (!row_.empty()) {
+        const RowFeature far = *std::max_element(row_.begin(), row_.end(), [&](auto a, auto b) {
+          return a.x_um * v_des < b.x_um * v_des;
+        });
+        const double step = std::copysign(pitch.x, v_des);
+        const auto horizon = static_cast<std::size_t>(config_.control.horizon);
+        for (std::size_t i = 1; i <= horizon; ++i) {
+          row_.push_back({far.x_um + static_cast<double>(i) * step, far.y_um});
+        }
+      }
+      entered = lead > leading_x_um_ + 0.5 * pitch.x;
+      if (entered) leading_x_um_ = lead;
+    }
+    // A skipped frame keeps the last row: its features do not move in stage coordinates.
+    if (!started_) {
+      cv_->start(t + delay_s_, meas, row_);
+      started_ = true;
+    }
+    const auto s = cv_->step(t, row_, entered);
+    if (row_.empty() && !cv_->running_up()) fault = "row-lost";
+    if (s == ConstantVelocityStatus::kBeyondPlan || s == ConstantVelocityStatus::kNonFinite) {
+      fault = to_string(s);
+    }
+    const auto& rx = cv_->reference_x();
+    const auto& ry = cv_->reference_y();
+    const auto& fx = cv_->feedforward_x();
+    const auto& fy = cv_->feedforward_y();
+    out_.reference_um = {rx.q, ry.q};
+    ax_.step(rx.q - meas.x, fx.v, fx.a);
+    ay_.step(ry.q - meas.y, fy.v, fy.a);
+  } else if (measured) {
+    const auto s = sg_->step(t, encoder_->tracking().features());
+    if (is_fault(s)) fault = to_string(s);
+    out_.reference_um = meas + sg_->error_um();
+    ax_.step(sg_->error_um().x, sg_->v_ref_um_s().x, sg_->a_ref_um_s2().x);
+    ay_.step(sg_->error_um().y, sg_->v_ref_um_s().y, sg_->a_ref_um_s2().y);
+    if (fault == nullptr && sg_->steps() != steps_seen_) {
+      steps_seen_ = sg_->steps();
+      out_.new_step = true;
+    }
+  } else {
+    // Stop-and-go works on the image: a skipped frame holds the last force.
+    out_.reference_um = meas + sg_->error_um();
+    return;
+  }
+  out_.force_n = {ax_.force_n(), ay_.force_n()};
+  if (!finite(out_.force_n)) fault = "non-finite";
+}
+
+void ServoLoop::finish(const char* fault, double t) noexcept {
+  if (fault != nullptr && !stop_active_) {
+    stop_active_ = true;
+    stop_velocity_um_s_ = finite(last_velocity_um_s_) ? last_velocity_um_s_ : Vec2{};
+    ++faults_;
+    if (first_fault_ == nullptr) {
+      first_fault_ = fault;
+      first_fault_t_s_ = t;
+    }
+  }
+  if (stop_active_) {
+    out_.force_n =
+        stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+    out_.status = fault != nullptr ? fault : "stopped";
+  }
+  last_t_s_ = t;
+}
+
+ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
+  const auto c0 = Clock::now();
+  const auto enc_status = encoder_->step(image, t);
+  const auto c1 = Clock::now();
+  const auto& eo = encoder_->encoder().output();
+  out_.measured_um = eo.position_um;
+  out_.reference_um = eo.position_um;
+  out_.detect_us = std::chrono::duration<double, std::micro>(c1 - c0).count();
+  out_.status = "ok";
+  out_.new_step = false;
+  out_.servoed = false;
+  out_.position_ok = enc_status == encoder::EncoderStatus::ok;
+  skipped_in_row_ = 0;
+  const char* fault = nullptr;
+  if (encoder_->track_status() == detect::TrackStatus::detect_failed) fault = "detect-failed";
+  if (enc_status == encoder::EncoderStatus::ok) {
+    coast_frames_ = 0;
+  } else if (enc_status == encoder::EncoderStatus::too_few_features && ++coast_frames_ <= 3) {
+    // coasting on the prediction
+  } else if (fault == nullptr) {
+    fault = encoder::to_string(enc_status);
+  }
+  if (!finite(eo.position_um)) fault = "non-finite";
+  last_meas_um_ = eo.position_um;
+  last_velocity_um_s_ = eo.velocity_um_s;
+  if (!stop_active_ && fault == nullptr) servo(eo.position_um, t, true, fault);
+  finish(fault, t);
+  return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
+}
+
+ServoStatus ServoLoop::skip(double t) noexcept {
+  out_.detect_us = 0.0;
+  out_.status = "skipped";
+  out_.new_step = false;
+  out_.servoed = false;
+  out_.position_ok = false;
+  const Vec2 predicted =
+      last_meas_um_ + last_velocity_um_s_ * (finite(last_velocity_um_s_) ? t - last_t_s_ : 0.0);
+  out_.measured_um = predicted;
+  out_.reference_um = predicted;
+  const char* fault = nullptr;
+  if (++skipped_in_row_ > config_.max_skipped_frames) fault = "frames-lost";
+  if (!finite(predicted)) fault = "non-finite";
+  last_meas_um_ = predicted;
+  if (!stop_active_ && fault == nullptr) servo(predicted, t, false, fault);
+  finish(fault, t);
+  return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
+}
+
+void ServoLoop::stop(const char* reason, double t) noexcept {
+  out_.servoed = false;
+  finish(reason, t);
+}
 
 Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
                                            const std::function<void(double)>& progress) {
@@ -77,47 +289,20 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
   if (!camera_sim) return camera_sim.error();
   auto stage = sim::XyStage::create(cfg.stage);
   if (!stage) return stage.error();
-  const calib::CameraParams params = sim::camera_params(cfg.scene.camera);
-  auto camera = calib::TelecentricCamera::create(params);
-  if (!camera) return camera.error();
-  encoder::FrameEncoderConfig fec;
-  fec.encoder.pitch_x_um = cfg.scene.pattern.pitch_x_um;
-  fec.encoder.pitch_y_um = cfg.scene.pattern.pitch_y_um;
+  auto loop = ServoLoop::create(cfg);
+  if (!loop) return loop.error();
+  const calib::TelecentricCamera& camera = loop->camera();
   const int W = cfg.scene.camera.width_px, H = cfg.scene.camera.height_px;
-  auto frame_encoder = encoder::FrameEncoder::create(fec, *camera, W, H);
-  if (!frame_encoder) return frame_encoder.error();
-  auto sg = StopAndGo::create(stop_and_go_config(cfg.control, params, T, exposure));
-  if (!sg) return sg.error();
-  ConstantVelocityConfig cvc;
-  cvc.v_desired_um_s = cfg.velocity_um_s;
-  cvc.horizon = cfg.control.horizon;
-  cvc.run_up_s = cfg.control.run_up_s;
-  const double delay = sample_to_force_delay_s(cfg.control, exposure);
-  cvc.feedforward_lead_s = delay + 0.5 * T;
-  auto cv = ConstantVelocity::create(cvc);
-  if (!cv) return cv.error();
-
-  const FeedForwardModel mx = feedforward_model(cfg.stage.x), my = feedforward_model(cfg.stage.y);
-  AxisController ax(tune(cfg.control, cfg.stage.x), mx, T, cfg.control.feedforward);
-  AxisController ay(tune(cfg.control, cfg.stage.y), my, T, cfg.control.feedforward);
   const Vec2 pitch{cfg.scene.pattern.pitch_x_um, cfg.scene.pattern.pitch_y_um};
   const bool cv_mode = cfg.mode == LoopMode::kConstantVelocity;
+  const double delay = loop->sample_to_force_delay_s();
 
   const auto frames = static_cast<std::size_t>(std::llround(cfg.duration_s / T));
   ClosedLoopResult out;
   out.frames.resize(frames);
   Image image(W, H);
-  std::vector<RowFeature> row;
-  row.reserve(64);
-  const std::size_t horizon = static_cast<std::size_t>(cfg.control.horizon);
   stage->reset();
-  frame_encoder->home({0.0, 0.0}, {0.0, 0.0});
   Vec2 force_prev{}, force{};
-  SafeStop stop;
-  double row_y_um = std::numeric_limits<double>::quiet_NaN();
-  double leading_x_um = -std::numeric_limits<double>::infinity();
-  int coast_frames = 0;
-  bool started = false;
   // Figures.
   double enc_sum2 = 0.0, trk_sum2 = 0.0, trk_max = 0.0;
   std::size_t enc_n = 0, trk_n = 0;
@@ -126,7 +311,6 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
   loop_us.reserve(frames);
   double last_dx = std::numeric_limits<double>::quiet_NaN();  // nearest row feature's truth
   Vec2 target_true_um{};
-  std::uint64_t steps_seen = 0;
   double last_progress = 0.0;
   const auto wall0 = Clock::now();
 
@@ -148,130 +332,45 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
       std::fill(image.pixels().begin(), image.pixels().end(), std::uint8_t{0});
     }
     const auto c0 = Clock::now();
-    const auto enc_status = frame_encoder->step(image.view(), t);
-    const auto c1 = Clock::now();
-    const auto& eo = frame_encoder->encoder().output();
-    const auto features = frame_encoder->tracking().features();
-    rec.measured_um = eo.position_um;
-    const char* fault = nullptr;
-    if (frame_encoder->track_status() == detect::TrackStatus::detect_failed)
-      fault = "detect-failed";
-    if (enc_status == encoder::EncoderStatus::ok) {
-      coast_frames = 0;
-      const Vec2 e = eo.position_um - p_true;
+    loop->step(image.view(), t);
+    const auto c2 = Clock::now();
+    const ServoOutput& so = loop->output();
+    rec.measured_um = so.measured_um;
+    if (so.position_ok) {
+      const Vec2 e = so.measured_um - p_true;
       enc_sum2 += dot(e, e);
       ++enc_n;
     } else {
       ++out.frames_lost;
-      if (enc_status == encoder::EncoderStatus::too_few_features && ++coast_frames <= 3) {
-        // coasting on the prediction
-      } else if (fault == nullptr) {
-        fault = encoder::to_string(enc_status);
-      }
     }
-    if (!finite(eo.position_um)) fault = "non-finite";
-    Vec2 reference = rec.true_um;
-    if (!stop.active && fault == nullptr) {
-      const Vec2 meas = eo.position_um;
-      if (cv_mode) {
-        // The row's features in stage coordinates: where the stage puts the camera centre on them.
-        row.clear();
-        if (std::isnan(row_y_um)) {
-          double best = 1e300;
-          for (const auto& f : features) {
-            const Vec2 d = camera->to_product(f.centre_px);
-            if (std::abs(d.y) < best) {
-              best = std::abs(d.y);
-              row_y_um = meas.y + d.y;
-            }
-          }
-        }
-        double lead = -std::numeric_limits<double>::infinity();
-        for (const auto& f : features) {
-          const Vec2 d = camera->to_product(f.centre_px);
-          const Vec2 s = meas + d;
-          if (std::abs(s.y - row_y_um) > 0.5 * pitch.y) continue;
-          row.push_back({s.x, s.y});
-          lead = std::max(lead, s.x * (cfg.velocity_um_s > 0 ? 1.0 : -1.0));
-        }
-        // Beyond the view: the lattice (the calibration's pitch) from the farthest one seen.
-        if (!row.empty()) {
-          const RowFeature far = *std::max_element(row.begin(), row.end(), [&](auto a, auto b) {
-            return a.x_um * cfg.velocity_um_s < b.x_um * cfg.velocity_um_s;
-          });
-          const double step = std::copysign(pitch.x, cfg.velocity_um_s);
-          for (std::size_t i = 1; i <= horizon; ++i) {
-            row.push_back({far.x_um + static_cast<double>(i) * step, far.y_um});
-          }
-        }
-        const bool entered = lead > leading_x_um + 0.5 * pitch.x;
-        if (entered) leading_x_um = lead;
-        if (!started) {
-          cv->start(t + delay, meas, row);
-          started = true;
-        }
-        const auto s = cv->step(t, row, entered);
-        if (row.empty() && !cv->running_up()) fault = "row-lost";
-        if (s == ConstantVelocityStatus::kBeyondPlan || s == ConstantVelocityStatus::kNonFinite) {
-          fault = to_string(s);
-        }
-        const auto& rx = cv->reference_x();
-        const auto& ry = cv->reference_y();
-        const auto& fx = cv->feedforward_x();
-        const auto& fy = cv->feedforward_y();
-        reference = {rx.q, ry.q};
-        ax.step(rx.q - meas.x, fx.v, fx.a);
-        ay.step(ry.q - meas.y, fy.v, fy.a);
-      } else {
-        const auto s = sg->step(t, features);
-        if (is_fault(s)) fault = to_string(s);
-        reference = meas + sg->error_um();
-        ax.step(sg->error_um().x, sg->v_ref_um_s().x, sg->a_ref_um_s2().x);
-        ay.step(sg->error_um().y, sg->v_ref_um_s().y, sg->a_ref_um_s2().y);
-        if (fault == nullptr && sg->steps() != steps_seen) {
-          // A new step: where the stage must end for the target to be centred (exact truth).
-          steps_seen = sg->steps();
-          const Vec2 target_px = sg->target_px();
-          double best = 1e300;
-          for (const auto& tr : camera_sim->truth()) {
-            const double dd = norm(tr.centre_px - target_px);
-            if (dd < best) {
-              best = dd;
-              target_true_um = p_true + camera->to_product(tr.centre_px);
-            }
-          }
-          StepRecord sr;
-          sr.start_s = t;
-          sr.settle_ms = std::numeric_limits<double>::quiet_NaN();
-          out.steps.push_back(std::move(sr));
+    if (so.new_step) {
+      // A new step: where the stage must end for the target to be centred (exact truth).
+      const Vec2 target_px = loop->stop_and_go().target_px();
+      double best = 1e300;
+      for (const auto& tr : camera_sim->truth()) {
+        const double dd = norm(tr.centre_px - target_px);
+        if (dd < best) {
+          best = dd;
+          target_true_um = p_true + camera.to_product(tr.centre_px);
         }
       }
-      force = {ax.force_n(), ay.force_n()};
-      if (!finite(force)) fault = "non-finite";
+      StepRecord sr;
+      sr.start_s = t;
+      sr.settle_ms = std::numeric_limits<double>::quiet_NaN();
+      out.steps.push_back(std::move(sr));
     }
-    if (fault != nullptr && !stop.active) {
-      stop.active = true;
-      stop.velocity_um_s = finite(eo.velocity_um_s) ? eo.velocity_um_s : Vec2{};
-      ++out.faults;
-      if (out.first_fault.empty()) {
-        out.first_fault = std::string(fault) + " at t = " + io::format_number(t) + " s";
-      }
-    }
-    if (stop.active) {
-      force = stop.force(mx, my, cfg.control.stop_decel_m_s2, T);
-      rec.status = fault != nullptr ? fault : "stopped";
-    } else {
-      rec.status = "ok";
-    }
-    const auto c2 = Clock::now();
+    force = so.force_n;
+    rec.status = so.status;
+    const Vec2 reference = so.servoed ? so.reference_um : rec.true_um;
     rec.reference_um = reference;
     rec.force_n = force;
-    rec.detect_us = std::chrono::duration<double, std::micro>(c1 - c0).count();
+    rec.detect_us = so.detect_us;
     rec.loop_us = std::chrono::duration<double, std::micro>(c2 - c0).count();
     detect_us.push_back(rec.detect_us);
     loop_us.push_back(rec.loop_us);
     // Figures from the truth.
-    if (cv_mode && !stop.active && t >= cfg.skip_s) {
+    const double row_y_um = loop->row_y_um();
+    if (cv_mode && !loop->stopping() && t >= cfg.skip_s) {
       const Vec2 e = reference - p_true;
       trk_sum2 += dot(e, e);
       trk_max = std::max(trk_max, norm(e));
@@ -279,7 +378,7 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
       // Feature crossings: the row feature nearest the centre changes side.
       double dx = std::numeric_limits<double>::quiet_NaN(), best = 1e300;
       for (const auto& tr : camera_sim->truth()) {
-        const Vec2 d = camera->to_product(tr.centre_px);
+        const Vec2 d = camera.to_product(tr.centre_px);
         if (std::abs(p_true.y + d.y - row_y_um) > 0.5 * pitch.y) continue;
         if (std::abs(d.x) < best) {
           best = std::abs(d.x);
@@ -308,6 +407,11 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
       last_progress = t;
       progress(t);
     }
+  }
+  out.faults = loop->faults();
+  if (loop->first_fault() != nullptr) {
+    out.first_fault = std::string(loop->first_fault()) +
+                      " at t = " + io::format_number(loop->first_fault_t_s()) + " s";
   }
   out.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (enc_n > 0) out.encoder_error_um_rms = std::sqrt(enc_sum2 / static_cast<double>(enc_n));

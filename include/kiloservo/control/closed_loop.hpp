@@ -22,6 +22,14 @@
 // Set-up allocates the log for the whole duration; the per-frame calls of the loop (render,
 // encoder, references, controllers, plant) allocate nothing — only the stop-and-go step records
 // of the report grow. This is a library function: `kiloservo simulate` only formats its result.
+//
+// ServoLoop is the per-frame part (steps 2 and 3, and the safety logic), shared with the real-time
+// loop (runtime/): run_closed_loop() drives it with rendered frames and the plant; the runtime
+// drives it with frames from a camera. A frame that did not arrive whole (lost, incomplete) is
+// skip()ped: the position is predicted from the encoder's last velocity, the reference and the
+// controllers run on the prediction (stop-and-go holds its force), and more than
+// max_skipped_frames in a row is a fault (the encoder's own prediction uncertainty would
+// latch soon after).
 #pragma once
 
 #include <cstdint>
@@ -30,9 +38,15 @@
 #include <string>
 #include <vector>
 
+#include "kiloservo/calib/telecentric_camera.hpp"
+#include "kiloservo/control/constant_velocity.hpp"
 #include "kiloservo/control/control_config.hpp"
+#include "kiloservo/control/pid.hpp"
+#include "kiloservo/control/stop_and_go.hpp"
 #include "kiloservo/core/expected.hpp"
+#include "kiloservo/core/image.hpp"
 #include "kiloservo/core/vec2.hpp"
+#include "kiloservo/encoder/frame_encoder.hpp"
 #include "kiloservo/sim/scene_config.hpp"
 #include "kiloservo/sim/stage_config.hpp"
 
@@ -50,6 +64,7 @@ struct ClosedLoopConfig {
   double settle_band_um = 0.5;  // stop-and-go settling figure: within ±this of the target
   double skip_s = 0.1;          // constant velocity: figures after this (the run-up)
   double blind_from_s = -1.0;   // fault injection: frames from this time on are black (if >= 0)
+  int max_skipped_frames = 3;   // lost/incomplete frames in a row before a controlled stop
 };
 
 // One line of log.csv.
@@ -89,6 +104,74 @@ struct ClosedLoopResult {
   double detect_us_p50 = 0, detect_us_p99 = 0, loop_latency_us_p50 = 0, loop_latency_us_p99 = 0,
          loop_latency_us_max = 0;
   double wall_s = 0.0;  // host time of the run
+};
+
+enum class ServoStatus : std::uint8_t {
+  kServoing,  // the position measured (or coasting on the prediction), the controllers ran
+  kStopping,  // a fault or stop(): the controlled stop's forces
+};
+
+// What one frame gave.
+struct ServoOutput {
+  Vec2 measured_um;   // the encoder's position (predicted on a skipped frame)
+  Vec2 reference_um;  // the reference at the frame's time (the measurement when not servoing)
+  Vec2 force_n;       // the command for the motors
+  double detect_us = 0.0;
+  const char* status = "ok";  // "ok", "skipped", the fault, or "stopped"
+  bool position_ok = false;   // the encoder measured the position this frame
+  bool new_step = false;      // stop-and-go: a new step began this frame
+  bool servoed = false;       // the reference and the controllers ran this frame
+};
+
+class ServoLoop {
+ public:
+  static Expected<ServoLoop> create(const ClosedLoopConfig& config);
+
+  // The stage starts at rest at the encoder's origin.
+  void reset() noexcept;
+  // A whole frame, `t_s` its mid-exposure time.
+  ServoStatus step(ConstGrayView image, double t_s) noexcept;
+  // A frame that did not arrive whole: no measurement, the position predicted.
+  ServoStatus skip(double t_s) noexcept;
+  // A controlled stop from now on (camera gone, operator): counts as a fault with `reason`.
+  void stop(const char* reason, double t_s) noexcept;
+
+  [[nodiscard]] const ServoOutput& output() const noexcept { return out_; }
+  [[nodiscard]] bool stopping() const noexcept { return stop_active_; }
+  [[nodiscard]] std::uint64_t faults() const noexcept { return faults_; }
+  [[nodiscard]] const char* first_fault() const noexcept { return first_fault_; }  // or nullptr
+  [[nodiscard]] double first_fault_t_s() const noexcept { return first_fault_t_s_; }
+  [[nodiscard]] double row_y_um() const noexcept { return row_y_um_; }
+  [[nodiscard]] double sample_to_force_delay_s() const noexcept { return delay_s_; }
+  [[nodiscard]] const calib::TelecentricCamera& camera() const noexcept { return *camera_; }
+  [[nodiscard]] const encoder::FrameEncoder& frame_encoder() const noexcept { return *encoder_; }
+  [[nodiscard]] const StopAndGo& stop_and_go() const noexcept { return *sg_; }
+  [[nodiscard]] const ClosedLoopConfig& config() const noexcept { return config_; }
+
+ private:
+  ServoLoop() = default;
+  void servo(Vec2 meas, double t_s, bool measured, const char*& fault) noexcept;
+  void finish(const char* fault, double t_s) noexcept;
+
+  ClosedLoopConfig config_;
+  std::optional<calib::TelecentricCamera> camera_;
+  std::optional<encoder::FrameEncoder> encoder_;
+  std::optional<StopAndGo> sg_;
+  std::optional<ConstantVelocity> cv_;
+  FeedForwardModel mx_, my_;
+  AxisController ax_, ay_;
+  std::vector<RowFeature> row_;
+  ServoOutput out_;
+  double period_s_ = 1e-3, delay_s_ = 0.0;
+  double row_y_um_ = 0.0, leading_x_um_ = 0.0;
+  double last_t_s_ = 0.0;
+  Vec2 last_meas_um_, last_velocity_um_s_;
+  int coast_frames_ = 0, skipped_in_row_ = 0;
+  bool started_ = false, stop_active_ = false;
+  Vec2 stop_velocity_um_s_;
+  std::uint64_t faults_ = 0, steps_seen_ = 0;
+  const char* first_fault_ = nullptr;
+  double first_fault_t_s_ = 0.0;
 };
 
 // `progress(simulated_s)` is called about once per simulated second (may be empty).
