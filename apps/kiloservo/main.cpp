@@ -22,13 +22,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "kiloservo 0.1.0");
   const std::vector<Command> commands = {
-      add_config_command(app),
-      add_plan_command(app),
-      add_render_command(app),
-      add_detect_command(app),
-      add_calibrate_command(app),
-      add_encode_command(app),
+      add_config_command(app),   add_plan_command(app),      add_render_command(app),
+      add_detect_command(app),   add_calibrate_command(app), add_encode_command(app),
       add_simulate_command(app),
+      add_camera_command(app),
+      add_run_command(app),
+      add_demo_command(app),
   };
   try {
     app.parse(argc, argv);

@@ -60,7 +60,7 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
       sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
-  for (auto* v : {&s_, &t_, &sums_, &lengths_, &outside_, &substrate_, &feature_}) v->resize(4 * n);
+  for (auto* v : {&s_, &t_, &sums_, &outside_, &substrate_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
   grey_.resize(7 * n);
@@ -150,20 +150,17 @@ class EdgeFitter {
  public:
   EdgeFitter(ConstGrayView image, const DetectorConfig& config, const Levels& global,
              DetectorWorkspace& ws, std::vector<double>& s, std::vector<double>& t,
-             std::vector<double>& sums, std::vector<double>& lengths, std::vector<double>& outside,
-             std::vector<double>& substrate, std::vector<double>& feature,
-             std::vector<double>& scratch, std::vector<std::uint8_t>& inlier,
-             std::vector<std::int32_t>& grey) noexcept
+             std::vector<double>& sums, std::vector<double>& outside,
+             std::vector<double>& substrate, std::vector<double>& scratch,
+             std::vector<std::uint8_t>& inlier, std::vector<std::int32_t>& grey) noexcept
       : image_(image),
         config_(config),
         global_(global),
         s_(s),
         t_(t),
         sums_(sums),
-        lengths_(lengths),
         outside_(outside),
         substrate_(substrate),
-        feature_(feature),
         scratch_(scratch),
         inlier_(inlier),
         grey_(grey) {
@@ -543,10 +540,8 @@ class EdgeFitter {
   std::vector<double>& s_;
   std::vector<double>& t_;
   std::vector<double>& sums_;
-  std::vector<double>& lengths_;
   std::vector<double>& outside_;
   std::vector<double>& substrate_;
-  std::vector<double>& feature_;
   std::vector<double>& scratch_;
   std::vector<std::uint8_t>& inlier_;
   std::vector<std::int32_t>& grey_;
@@ -645,8 +640,8 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
   const bool bright = polarity == Polarity::bright;
   const Levels global{bright ? ws.otsu_.mean_below : ws.otsu_.mean_above,
                       bright ? ws.otsu_.mean_above : ws.otsu_.mean_below, bright};
-  EdgeFitter fitter(image, config, global, ws, ws.s_, ws.t_, ws.sums_, ws.lengths_, ws.outside_,
-                    ws.substrate_, ws.feature_, ws.scratch_, ws.inlier_, ws.grey_);
+  EdgeFitter fitter(image, config, global, ws, ws.s_, ws.t_, ws.sums_, ws.outside_, ws.substrate_,
+                    ws.scratch_, ws.inlier_, ws.grey_);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/io/config_schema.hpp"
 
+#include "kiloservo/io/flat_toml.hpp"
+
 #include <toml++/toml.h>
 #include <algorithm>
 #include <charconv>
@@ -103,6 +105,7 @@ std::string node_text(const toml::node& node) {
 
 Expected<void> ConfigSchema::apply(std::string_view toml_text, std::string_view source) {
   const std::string src(source);
+  if (Error shape = check_flat_toml(toml_text, source); !shape.empty()) return shape;
   toml::table root;
   try {
     root = toml::parse(toml_text, source);

@@ -81,12 +81,29 @@ TEST(ConfigSchema, NonFiniteNumbersAreRejected) {
   EXPECT_EQ(r.error().what(), "t.toml:1: a.gain = nan: must be in (0, 10]");
 }
 
+TEST(ConfigSchema, MalformedLinesNameTheLineAndTheShape) {
+  Fields f;
+  auto s = schema_for(f);
+  auto r = s.apply(
+      "[a]\ngain = = 3\ncount = [1, 2]\n[*[\nb.mode = \"s\u00a0low\"\n# µm in a comment is fine\n",
+      "t.toml");
+  ASSERT_FALSE(r);
+  const auto& m = r.error().messages();
+  ASSERT_EQ(m.size(), 4U) << r.error().what();
+  EXPECT_EQ(m[0], "t.toml:2: gain = = 3: must be a number, true, false or a one-line string");
+  EXPECT_EQ(m[1], "t.toml:3: count = [1, 2]: must be a number, true, false or a one-line string");
+  EXPECT_EQ(m[2], "t.toml:4: expected 'key = value', '[table]' or a comment");
+  EXPECT_EQ(
+      m[3],
+      "t.toml:5: a control or non-ASCII character outside a comment: the file must be ASCII text");
+}
+
 TEST(ConfigSchema, InvalidTomlNamesTheLine) {
   Fields f;
   auto s = schema_for(f);
-  auto r = s.apply("[a]\ngain = = 3\n", "t.toml");
+  auto r = s.apply("[a]\ngain = 1\ngain = 2\n", "t.toml");  // a duplicate key: flat, but not TOML
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().what().rfind("t.toml:2: not valid TOML", 0), 0U) << r.error().what();
+  EXPECT_EQ(r.error().what().rfind("t.toml:3: not valid TOML", 0), 0U) << r.error().what();
 }
 
 TEST(ConfigSchema, WrittenFileReadsBackToTheSameValues) {

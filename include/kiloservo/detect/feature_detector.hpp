@@ -112,8 +112,8 @@ class DetectorWorkspace {
   std::size_t point_count_ = 0;
   std::vector<int> sizes_;  // median scratch
   // Per-edge scratch, one entry per point along an edge.
-  std::vector<double> s_, t_, sums_, lengths_, outside_, scratch_;
-  std::vector<double> substrate_, feature_;
+  std::vector<double> s_, t_, sums_, outside_, scratch_;
+  std::vector<double> substrate_;
   std::vector<std::uint8_t> inlier_;
   std::vector<std::int32_t> grey_;  // per-profile grey sums and window ends of one edge
   int rejected_incomplete_ = 0;
