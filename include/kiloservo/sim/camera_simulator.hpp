@@ -13,9 +13,14 @@
 // by Gauss–Legendre quadrature over the exposure. With rotation, skew or distortion each pixel
 // near an edge is integrated by tensor Gauss–Legendre quadrature (midpoint supersampling when
 // σ < 0.4 px) of the blurred pattern; pixels far from every edge are exact by classification.
-// The blurred pattern there is the product of the two edge-normal step profiles, exact for a
-// rectangle and, with skew or distortion, exact along the edges and approximate only within a
-// blur radius of the corners (edge-based centre estimates never use those pixels).
+// The blurred pattern there is the product of the two edge-normal step profiles: exact for a
+// rectangle; with skew, exact along the edges and approximate within a blur radius of the
+// corners (edge-based centre estimates never use those pixels). With distortion the blur is
+// applied in the undistorted frame with the PSF scaled by the local magnification normal to
+// each edge; what that misses is the PSF's skew from the distortion's curvature, an edge shift
+// of order 3·k1·r·σ²/R² (≈ 4e-4 px at k1 = 0.02; tests/sim measures it), and the cross term
+// near the corners. Noise: exact Gaussian read noise (and Gaussian-approximated shot noise)
+// drawn by NormalSampler::fill.
 //
 // Truth: a feature is complete when its outline over the whole exposure lies inside the image
 // ([-½, W - ½] × [-½, H - ½] in DESIGN.md's pixel convention); its centre is the image of the
