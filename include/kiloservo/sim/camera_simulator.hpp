@@ -19,8 +19,8 @@
 // applied in the undistorted frame with the PSF scaled by the local magnification normal to
 // each edge; what that misses is the PSF's skew from the distortion's curvature, an edge shift
 // of order 3·k1·r·σ²/R² (≈ 4e-4 px at k1 = 0.02; tests/sim measures it), and the cross term
-// near the corners. Noise: exact Gaussian read noise (and Gaussian-approximated shot noise)
-// drawn by NormalSampler::fill.
+// near the corners. Noise: Gaussian read noise, and shot noise as a Gaussian of variance
+// signal/gain, drawn by NormalSampler::fill (4096 equal-probability bins, exact tails).
 //
 // Truth: a feature is complete when its outline over the whole exposure lies inside the image
 // ([-½, W - ½] × [-½, H - ½] in DESIGN.md's pixel convention); its centre is the image of the
