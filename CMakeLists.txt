@@ -30,6 +30,8 @@ add_subdirectory(src/encoder)
 add_subdirectory(src/traj)
 add_subdirectory(src/sim)
 add_subdirectory(src/control)
+add_subdirectory(src/camera)
+add_subdirectory(src/runtime)
 add_subdirectory(src)
 
 add_subdirectory(apps/kiloservo)

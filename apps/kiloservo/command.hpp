@@ -9,6 +9,7 @@
 #include <string>
 
 #include "kiloservo/core/expected.hpp"
+#include "kiloservo/runtime/realtime.hpp"
 
 namespace kiloservo::apps {
 
@@ -30,5 +31,26 @@ Command add_detect_command(CLI::App& parent);
 Command add_calibrate_command(CLI::App& parent);
 Command add_encode_command(CLI::App& parent);
 Command add_simulate_command(CLI::App& parent);
+Command add_camera_command(CLI::App& parent);
+Command add_run_command(CLI::App& parent);
+Command add_demo_command(CLI::App& parent);
+
+// The job of `kiloservo run`, also `kiloservo demo`'s (run_command.cpp).
+struct RunJob {
+  std::string command = "run";  // for messages
+  std::string camera = "virtual";
+  std::string config;
+  std::string mode;
+  double duration_s = 10.0;
+  std::string report;
+  double packet_loss = 0.0;
+  int packet_size_bytes = 8192;  // jumbo frames, as GigE Vision cameras like the GE680 take
+  std::string interface_address = "127.0.0.1";
+  runtime::RealtimeSettings realtime;
+  int camera_cpu = -1;  // virtual camera: its thread's CPU
+  bool table = false;  // a summary table instead of the JSON
+};
+int run_loop_job(const RunJob& job);
+void add_run_options(CLI::App* app, RunJob& job);
 
 }  // namespace kiloservo::apps

@@ -1,0 +1,338 @@
+// SPDX-License-Identifier: MIT
+// kiloservo run [--camera virtual|aravis:ID|files:GLOB] [--config F] [--duration S] [--report DIR]
+// The real-time loop (runtime/runtime.hpp) on frames from a camera: the virtual GigE Vision
+// camera with its simulated stage in this process (default), a real camera through Aravis, or
+// image files. Writes DIR/summary.json, DIR/log.csv and DIR/*.png like `simulate`, and prints the
+// summary. Ctrl-C stops the stage safely and still writes the report.
+#include <nlohmann/json.hpp>
+
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include "command.hpp"
+#include "kiloservo/camera/aravis_camera.hpp"
+#include "kiloservo/camera/file_source.hpp"
+#include "kiloservo/camera/virtual_camera.hpp"
+#include "kiloservo/config.hpp"
+#include "kiloservo/io/atomic_file.hpp"
+#include "kiloservo/io/line_plot.hpp"
+#include "kiloservo/runtime/runtime.hpp"
+
+namespace kiloservo::apps {
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int /*signal*/) { g_interrupted.store(true); }
+
+nlohmann::json figure(const std::optional<double>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
+
+nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
+                            const std::string& camera_text) {
+  const auto& l = r.loop;
+  nlohmann::json j;
+  j["camera"] = camera_text;
+  j["mode"] = job.mode;
+  j["duration_s"] = job.duration_s;
+  j["frames"] = l.frames.size();
+  j["frames_lost"] = l.frames_lost;
+  j["frames_expected"] = r.frames_expected;
+  j["frames_complete"] = r.frames_complete;
+  j["frames_incomplete"] = r.frames_incomplete;
+  j["frames_missed"] = r.frames_missed;
+  j["frames_received_pct"] =
+      r.frames_expected > 0
+          ? 100.0 * static_cast<double>(r.frames_complete) / static_cast<double>(r.frames_expected)
+          : 0.0;
+  j["frame_rate_fps"] = r.frame_rate_fps;
+  j["packet_loss"] = job.packet_loss;
+  j["detect_us_p50"] = l.detect_us_p50;
+  j["detect_us_p99"] = l.detect_us_p99;
+  j["loop_latency_us_p50"] = l.loop_latency_us_p50;
+  j["loop_latency_us_p99"] = l.loop_latency_us_p99;
+  j["loop_latency_us_max"] = l.loop_latency_us_max;
+  j["exposure_to_command_us_p50"] = r.exposure_to_command.p50_us;
+  j["exposure_to_command_us_p99"] = r.exposure_to_command.p99_us;
+  j["exposure_to_command_us_max"] = r.exposure_to_command.max_us;
+  j["processing_us_p50"] = r.processing.p50_us;
+  j["processing_us_p99"] = r.processing.p99_us;
+  j["processing_us_max"] = r.processing.max_us;
+  j["deadline_misses"] = r.deadline_misses;
+  j["encoder_error_um_rms"] = figure(l.encoder_error_um_rms);
+  j["tracking_error_um_rms"] = figure(l.tracking_error_um_rms);
+  j["tracking_error_um_max"] = figure(l.tracking_error_um_max);
+  j["feature_velocity_error_pct_max"] = figure(l.feature_velocity_error_pct_max);
+  j["settle_ms_p50"] = nullptr;  // needs the target's truth: see `simulate`
+  j["faults"] = l.faults;
+  j["first_fault"] =
+      l.first_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(l.first_fault);
+  j["stop_reason"] =
+      r.stop_reason.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.stop_reason);
+  j["realtime_active"] = r.realtime.active;
+  j["realtime_warnings"] = r.realtime.warnings;
+  j["log_dropped"] = r.log_dropped;
+  return j;
+}
+
+std::string log_csv(const runtime::RuntimeResult& r) {
+  std::ostringstream s;
+  s.precision(10);
+  s << "t_s,true_x_um,true_y_um,measured_x_um,measured_y_um,reference_x_um,reference_y_um,"
+       "velocity_x_um_s,velocity_y_um_s,force_x_n,force_y_n,detect_us,arrival_to_command_us,"
+       "exposure_to_command_us,status\n";
+  for (std::size_t i = 0; i < r.loop.frames.size(); ++i) {
+    const auto& f = r.loop.frames[i];
+    s << f.t_s << ',' << f.true_um.x << ',' << f.true_um.y << ',' << f.measured_um.x << ','
+      << f.measured_um.y << ',' << f.reference_um.x << ',' << f.reference_um.y << ','
+      << f.velocity_um_s.x << ',' << f.velocity_um_s.y << ',' << f.force_n.x << ',' << f.force_n.y
+      << ',' << f.detect_us << ',' << r.arrival_to_command_us[i] << ','
+      << r.exposure_to_command_us[i] << ',' << f.status << '\n';
+  }
+  return s.str();
+}
+
+Error write_plots(const runtime::RuntimeResult& r, const std::string& dir) {
+  Error errors;
+  using io::PlotSeries;
+  const std::size_t n = r.loop.frames.size();
+  const std::size_t step = std::max<std::size_t>(1, n / 20000);
+  PlotSeries px{"true x", {}, {}}, mx{"measured x", {}, {}, PlotSeries::Style::kDashed};
+  PlotSeries ex{"error x", {}, {}}, ey{"error y", {}, {}};
+  PlotSeries la{"arrival → command", {}, {}}, le{"exposure → command", {}, {}};
+  for (std::size_t i = 0; i < n; i += step) {
+    const auto& f = r.loop.frames[i];
+    if (r.truth_known) {
+      px.x.push_back(f.t_s);
+      px.y.push_back(f.true_um.x);
+      ex.x.push_back(f.t_s);
+      ex.y.push_back(f.reference_um.x - f.true_um.x);
+      ey.x.push_back(f.t_s);
+      ey.y.push_back(f.reference_um.y - f.true_um.y);
+    }
+    mx.x.push_back(f.t_s);
+    mx.y.push_back(f.measured_um.x);
+    la.x.push_back(f.t_s);
+    la.y.push_back(r.arrival_to_command_us[i]);
+    le.x.push_back(f.t_s);
+    le.y.push_back(r.exposure_to_command_us[i]);
+  }
+  std::vector<io::PlotPanel> panels;
+  panels.push_back({"position (µm)", r.truth_known ? std::vector{px, mx} : std::vector{mx}});
+  if (r.truth_known) panels.push_back({"reference − true (µm)", {ex, ey}});
+  panels.push_back({"latency (µs)", {la, le}});
+  io::LinePlot time_plot{"real-time loop: position, tracking error, latency", "time (s)", panels};
+  if (auto w = io::write_line_plot(dir + "/time.png", time_plot); !w) errors.merge(w.error());
+  return errors;
+}
+
+void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
+  auto num = [&](const char* key) -> std::string {
+    const auto& v = j[key];
+    if (v.is_null()) return "n/a";
+    char b[64];
+    std::snprintf(b, sizeof b, "%.4g", v.get<double>());
+    return b;
+  };
+  std::printf("\n  %-36s %s\n", "figure", "value");
+  std::printf("  %-36s %s / %s (%s %%)\n", "frames complete / expected",
+              num("frames_complete").c_str(), num("frames_expected").c_str(),
+              num("frames_received_pct").c_str());
+  std::printf("  %-36s %s + %s\n", "frames incomplete + never arrived",
+              num("frames_incomplete").c_str(), num("frames_missed").c_str());
+  std::printf("  %-36s %s fps\n", "frame rate", num("frame_rate_fps").c_str());
+  std::printf("  %-36s %s / %s / %s\n", "arrival → command µs p50/p99/max",
+              num("loop_latency_us_p50").c_str(), num("loop_latency_us_p99").c_str(),
+              num("loop_latency_us_max").c_str());
+  std::printf("  %-36s %s / %s / %s\n", "exposure → command µs p50/p99/max",
+              num("exposure_to_command_us_p50").c_str(), num("exposure_to_command_us_p99").c_str(),
+              num("exposure_to_command_us_max").c_str());
+  std::printf("  %-36s %s / %s\n", "detect + encoder µs p50/p99", num("detect_us_p50").c_str(),
+              num("detect_us_p99").c_str());
+  std::printf("  %-36s %s\n", "deadline misses (> 1 frame period)", num("deadline_misses").c_str());
+  std::printf("  %-36s %s\n", "encoder error µm RMS", num("encoder_error_um_rms").c_str());
+  std::printf("  %-36s %s / %s\n", "tracking error µm RMS / max",
+              num("tracking_error_um_rms").c_str(), num("tracking_error_um_max").c_str());
+  std::printf("  %-36s %s\n", "velocity error % max",
+              num("feature_velocity_error_pct_max").c_str());
+  std::printf("  %-36s %s\n", "faults", num("faults").c_str());
+  for (const auto& a : r.realtime.active) std::printf("  real-time: %s\n", a.c_str());
+  if (!r.stop_reason.empty()) std::printf("  stop: %s\n", r.stop_reason.c_str());
+  std::printf("\n");
+}
+
+}  // namespace
+
+int run_loop_job(const RunJob& job) {
+  const std::string cmd = job.command;
+  auto config = load_config(job.config);
+  if (!config) return report(cmd, config.error());
+  runtime::RuntimeConfig rc;
+  rc.loop.scene = config->scene;
+  rc.loop.stage = config->stage;
+  rc.loop.control = config->control;
+  const std::string mode = job.mode.empty() ? config->task.mode : job.mode;
+  if (mode != "stop-and-go" && mode != "constant-velocity") {
+    return report(cmd, Error("--mode " + mode + ": must be stop-and-go or constant-velocity"));
+  }
+  rc.loop.mode =
+      mode == "stop-and-go" ? control::LoopMode::kStopAndGo : control::LoopMode::kConstantVelocity;
+  rc.loop.velocity_um_s = config->task.velocity_um_s;
+  rc.loop.duration_s = job.duration_s;
+  rc.duration_s = job.duration_s;
+  rc.realtime = job.realtime;
+  RunJob j2 = job;
+  j2.mode = mode;
+
+  std::unique_ptr<camera::VirtualCamera> virtual_camera;
+  std::unique_ptr<camera::FrameSource> source;
+  camera::LiveStage* stage = nullptr;
+  std::string camera_text;
+  const auto& cam = config->scene.camera;
+  camera::AravisConfig ac;
+  ac.width_px = cam.width_px;
+  ac.height_px = cam.height_px;
+  ac.fps = cam.fps;
+  ac.exposure_us = cam.exposure_s * 1e6;
+  ac.packet_size_bytes = job.packet_size_bytes;
+  // The receiving thread above the loop (it must not be starved), the virtual camera at the loop's.
+  if (job.realtime.fifo_priority > 0)
+    ac.stream_fifo_priority = std::min(99, job.realtime.fifo_priority + 1);
+  if (job.camera == "virtual") {
+    camera::VirtualCameraConfig vc;
+    vc.scene = config->scene;
+    vc.stage = config->stage;
+    vc.interface_address = job.interface_address;
+    vc.packet_loss = job.packet_loss;
+    vc.fifo_priority = job.realtime.fifo_priority;
+    vc.cpu = job.camera_cpu;
+    auto v = camera::VirtualCamera::create(vc);
+    if (!v) return report(cmd, v.error());
+    virtual_camera = std::move(*v);
+    ac.id = virtual_camera->address();
+    ac.offset_x_px = 0;
+    ac.offset_y_px = 0;
+    auto a = camera::AravisCamera::open(ac);
+    if (!a) return report(cmd, a.error());
+    camera_text =
+        "virtual (" + virtual_camera->device_id() + " on " + ac.id + "): " + (*a)->describe();
+    source = std::move(*a);
+    stage = &virtual_camera->stage();
+  } else if (job.camera.rfind("aravis:", 0) == 0) {
+    if (job.packet_loss > 0.0) {
+      return report(cmd, Error("--packet-loss " + std::to_string(job.packet_loss) +
+                               ": only the virtual camera can inject packet loss"));
+    }
+    ac.id = job.camera.substr(7);
+    auto a = camera::AravisCamera::open(ac);
+    if (!a) return report(cmd, a.error());
+    camera_text = job.camera + ": " + (*a)->describe();
+    source = std::move(*a);
+    std::fprintf(stderr,
+                 "kiloservo %s: no stage drive is connected: the forces are computed and logged, "
+                 "not applied\n",
+                 cmd.c_str());
+  } else if (job.camera.rfind("files:", 0) == 0) {
+    auto f = camera::FileSource::create(job.camera.substr(6), cam.fps);
+    if (!f) return report(cmd, f.error());
+    camera_text = job.camera + " (" + std::to_string((*f)->size()) + " images)";
+    source = std::move(*f);
+  } else {
+    return report(cmd,
+                  Error("--camera " + job.camera + ": must be virtual, aravis:ID or files:GLOB"));
+  }
+  if (job.packet_loss > 0.0 && job.camera != "virtual") {
+    return report(cmd, Error("--packet-loss: only with --camera virtual"));
+  }
+  std::fprintf(stderr, "kiloservo %s: %s, %g s\n", cmd.c_str(), camera_text.c_str(),
+               job.duration_s);
+  g_interrupted.store(false);
+  auto previous = std::signal(SIGINT, on_sigint);
+  auto result = runtime::run_runtime(rc, *source, stage, virtual_camera.get(), &g_interrupted);
+  std::signal(SIGINT, previous);
+  if (!result) return report(cmd, result.error());
+  if (auto* a = dynamic_cast<camera::AravisCamera*>(source.get()); a != nullptr) {
+    if (auto w = a->stream_warning(); !w.empty()) result->realtime.warnings.push_back(w);
+  }
+  if (virtual_camera && virtual_camera->priority_refused()) {
+    result->realtime.warnings.push_back("virtual camera thread: SCHED_FIFO or CPU refused");
+  }
+  if (virtual_camera && job.realtime.fifo_priority > 0 && !virtual_camera->priority_refused()) {
+    result->realtime.active.push_back("virtual camera thread SCHED_FIFO priority " +
+                                      std::to_string(job.realtime.fifo_priority));
+  }
+  if (ac.stream_fifo_priority > 0 && source && dynamic_cast<camera::AravisCamera*>(source.get()) &&
+      dynamic_cast<camera::AravisCamera*>(source.get())->stream_warning().empty()) {
+    result->realtime.active.push_back("Aravis receiving thread SCHED_FIFO priority " +
+                                      std::to_string(ac.stream_fifo_priority));
+  }
+  source.reset();
+  virtual_camera.reset();
+  for (const auto& w : result->realtime.warnings) {
+    std::fprintf(stderr, "kiloservo %s: warning: %s\n", cmd.c_str(), w.c_str());
+  }
+  const auto summary = summary_json(*result, j2, camera_text);
+  if (!job.report.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(job.report, ec);
+    if (ec) return report(cmd, Error("--report " + job.report + ": " + ec.message()));
+    Error errors;
+    if (auto w = io::write_file_atomically(job.report + "/summary.json", summary.dump(2) + "\n");
+        !w)
+      errors.merge(w.error());
+    if (auto w = io::write_file_atomically(job.report + "/log.csv", log_csv(*result)); !w)
+      errors.merge(w.error());
+    errors.merge(write_plots(*result, job.report));
+    if (!errors.empty()) return report(cmd, errors);
+  }
+  if (job.table) {
+    print_table(*result, summary);
+    if (!job.report.empty())
+      std::printf("  report: %s/{summary.json,log.csv,time.png}\n\n", job.report.c_str());
+  } else {
+    std::cout << summary.dump(2) << '\n';
+  }
+  if (!result->stop_reason.empty()) {
+    std::fprintf(stderr, "kiloservo %s: %s\n", cmd.c_str(), result->stop_reason.c_str());
+  }
+  return 0;
+}
+
+void add_run_options(CLI::App* app, RunJob& job) {
+  app->add_option("--config", job.config, "TOML file applied over the embedded default");
+  app->add_option("--duration", job.duration_s, "seconds")->check(CLI::Range(1e-3, 86400.0));
+  app->add_option("--report", job.report, "directory for summary.json, log.csv and plots");
+  app->add_option("--mode", job.mode, "stop-and-go or constant-velocity (default: task.mode)");
+  app->add_option("--packet-loss", job.packet_loss,
+                  "virtual camera: probability that a GVSP packet is dropped")
+      ->check(CLI::Range(0.0, 0.5));
+  app->add_option("--packet-size", job.packet_size_bytes,
+                  "GigE Vision packet size in bytes (0: the camera's)")
+      ->check(CLI::Range(0, 65000));
+  app->add_option("--interface", job.interface_address,
+                  "virtual camera: the IPv4 address to serve on (127.0.0.1: loopback only)");
+  app->add_option("--rt-priority", job.realtime.fifo_priority,
+                  "SCHED_FIFO priority of the loop thread (0: off)")
+      ->check(CLI::Range(0, 99));
+  app->add_option("--cpu", job.realtime.cpu, "pin the loop thread to this CPU");
+  app->add_flag("--lock-memory", job.realtime.lock_memory, "mlockall the process");
+  app->add_option("--camera-cpu", job.camera_cpu,
+                  "virtual camera: pin its thread (render + send) to this CPU");
+}
+
+Command add_run_command(CLI::App& parent) {
+  auto job = std::make_shared<RunJob>();
+  job->command = "run";
+  auto* app = parent.add_subcommand(
+      "run",
+      "the real-time loop on a camera: virtual (GigE Vision on loopback), aravis:ID or "
+      "files:GLOB");
+  app->add_option("--camera", job->camera, "virtual, aravis:ID or files:GLOB");
+  add_run_options(app, *job);
+  return {app, [job] { return run_loop_job(*job); }};
+}
+
+}  // namespace kiloservo::apps

@@ -1,0 +1,79 @@
+// SPDX-License-Identifier: MIT
+// The real-time loop: control::ServoLoop (the per-frame encoder, reference, controllers and
+// safety that the simulation uses) driven by frame arrival from a camera::FrameSource, its forces
+// sent to the stage — here the simulated camera::LiveStage (a real drive would take its place).
+//
+// Start: frames are taken and given back until the stream is regular (warmup_frames in a row
+// within 1.5 periods), then servoing starts at the next frame (its exposure is t = 0).
+//
+// Per frame, in the calling thread (the loop thread): wait for the next buffer → ServoLoop::step
+// (or skip() for an incomplete frame and for each frame id that never arrived: the position is
+// predicted across them, too many in a row is a controlled stop) → command the stage → give the
+// buffer back → push the frame's record into a lock-free SPSC ring. A logging thread drains the
+// ring into the report; a full ring drops records (counted), never blocks the loop.
+//
+// Latency per frame: buffer arrival → command, and exposure (middle) → command; a deadline miss
+// is a command later than one frame period after the exposure.
+//
+// Faults: no frame for `watchdog_periods` frame periods (the camera disappeared or stalled), the
+// source closing, an operator interrupt (the flag, e.g. from SIGINT) or a ServoLoop fault: the
+// controlled stop (the model brake, open loop) is commanded every frame period — from frames when
+// they come, from the host clock when not — until its forces are zero, and the run ends with the
+// reason in `stop_reason`.
+//
+// Real-time contract: run_runtime() sets up (allocates the ring and the report), then the loop
+// allocates nothing per frame (tests/runtime checks it).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "kiloservo/camera/frame_source.hpp"
+#include "kiloservo/camera/virtual_camera.hpp"
+#include "kiloservo/control/closed_loop.hpp"
+#include "kiloservo/core/expected.hpp"
+#include "kiloservo/runtime/realtime.hpp"
+
+namespace kiloservo::runtime {
+
+struct RuntimeConfig {
+  control::ClosedLoopConfig loop;  // scene (frame rate, exposure), stage, control, mode
+  RealtimeSettings realtime;
+  double duration_s = 10.0;
+  double watchdog_periods = 2.5;       // no frame for this long: the camera is gone (a stop)
+  double first_frame_timeout_s = 3.0;  // for the stream to settle
+  int warmup_frames = 20;              // regular frames in a row before servoing starts
+  std::size_t log_capacity = 16384;    // records in the ring
+};
+
+struct LatencyFigures {
+  double p50_us = 0.0, p99_us = 0.0, max_us = 0.0;
+};
+
+struct RuntimeResult {
+  control::ClosedLoopResult loop;     // frames (true_um from the truth source, else NaN), figures
+  std::uint64_t frames_expected = 0;  // frame ids from the first to the last frame
+  std::uint64_t frames_complete = 0;
+  std::uint64_t frames_incomplete = 0;
+  std::uint64_t frames_missed = 0;  // ids that never arrived
+  std::uint64_t deadline_misses = 0;
+  std::uint64_t log_dropped = 0;
+  double frame_rate_fps = 0.0;  // frame ids per second of exposure time
+  LatencyFigures arrival_to_command, exposure_to_command, processing;
+  std::vector<double> arrival_to_command_us, exposure_to_command_us;  // per logged frame
+  RealtimeReport realtime;
+  std::string stop_reason;  // empty: the duration ran out
+  bool truth_known = false;
+};
+
+// `stage`: the plant to command (may be null: the forces are only logged). `truth`: the scene's
+// truth per frame (may be null: the error figures are then null). `interrupt`: set from another
+// thread or a signal handler to stop safely (may be null).
+Expected<RuntimeResult> run_runtime(const RuntimeConfig& config, camera::FrameSource& source,
+                                    camera::LiveStage* stage, const camera::TruthSource* truth,
+                                    const std::atomic<bool>* interrupt);
+
+}  // namespace kiloservo::runtime

@@ -1,0 +1,234 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/camera/virtual_camera.hpp"
+
+#include <arv.h>
+#include <pthread.h>
+#include <sched.h>
+#include <time.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <optional>
+
+#include "kiloservo/sim/camera_simulator.hpp"
+#include "kiloservo/sim/xy_stage.hpp"
+
+namespace kiloservo::camera {
+
+struct LiveStage::Plant {
+  std::optional<sim::XyStage> stage;
+};
+
+LiveStage::LiveStage(const sim::StageConfig& config) : plant_(std::make_unique<Plant>()) {
+  auto s = sim::XyStage::create(config);
+  if (s) plant_->stage.emplace(std::move(*s));
+}
+LiveStage::~LiveStage() = default;
+
+void LiveStage::reset(double t_s) noexcept {
+  std::lock_guard lock(mutex_);
+  if (plant_->stage) plant_->stage->reset();
+  force_n_ = {};
+  t_s_ = t_s;
+}
+
+void LiveStage::advance(double t_s) noexcept {
+  const double dt = t_s - t_s_;
+  if (dt <= 0.0 || !plant_->stage) return;
+  plant_->stage->step(force_n_, dt);
+  t_s_ = t_s;
+}
+
+void LiveStage::command(Vec2 force_n, double t_s) noexcept {
+  std::lock_guard lock(mutex_);
+  advance(t_s);
+  force_n_ = force_n;
+}
+
+void LiveStage::state(double t_s, Vec2& position_um, Vec2& velocity_um_s,
+                      Vec2& acceleration_um_s2) noexcept {
+  std::lock_guard lock(mutex_);
+  advance(t_s);
+  if (!plant_->stage) return;
+  position_um = plant_->stage->position_um();
+  velocity_um_s = plant_->stage->velocity_um_s();
+  acceleration_um_s2 = plant_->stage->acceleration_um_s2();
+}
+
+struct VirtualCamera::Impl {
+  VirtualCamera* owner = nullptr;
+  ArvGvFakeCamera* fake = nullptr;
+  std::optional<sim::CameraSimulator> renderer;
+  Image scratch;  // for a region other than the scene's
+  bool priority_set = false;
+
+  ~Impl() {
+    if (fake != nullptr) g_object_unref(fake);
+  }
+
+  static void fill(ArvBuffer* buffer, void* data, guint32 /*exposure_us*/, guint32 /*gain*/,
+                   ArvPixelFormat pixel_format) {
+    static_cast<Impl*>(data)->render(buffer, pixel_format);
+  }
+
+  void render(ArvBuffer* buffer, ArvPixelFormat pixel_format) noexcept {
+    std::size_t size = 0;
+    auto* out = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
+    // The region the client set, from the camera's registers (the buffer's own image fields are
+    // filled in only after this callback).
+    guint32 rw = 0, rh = 0;
+    ArvFakeCamera* fc = arv_gv_fake_camera_get_fake_camera(fake);
+    arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_WIDTH, &rw);
+    arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT, &rh);
+    const auto w = static_cast<int>(rw), h = static_cast<int>(rh);
+    // `size` is what was received so far (0 here); the fake camera allocated Width × Height.
+    (void)size;
+    if (out == nullptr || w <= 0 || h <= 0) return;
+    if (pixel_format != ARV_PIXEL_FORMAT_MONO_8) {
+      std::memset(out, 0, static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+      return;
+    }
+    if (!priority_set) {  // this is the camera's own thread
+      priority_set = true;
+      // Aravis' fake-camera thread polls without sleeping when the next frame is less than
+      // 1 ms away (always, at 1000 fps). The wait below keeps that polling short, so that the
+      // thread can run SCHED_FIFO without exhausting the kernel's real-time budget (95 % of
+      // each second, after which it would be stopped for 50 ms).
+      if (owner->config_.cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET(static_cast<std::size_t>(owner->config_.cpu), &set);
+        if (pthread_setaffinity_np(pthread_self(), sizeof(set), &set) != 0) {
+          owner->priority_refused_.store(true);
+        }
+      }
+      if (owner->config_.fifo_priority > 0) {
+        sched_param sp{};
+        sp.sched_priority = owner->config_.fifo_priority;
+        if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0) {
+          owner->priority_refused_.store(true);
+        }
+      }
+    }
+    // The frame's slot has just begun: wait until `render_margin_s` before the next one, then
+    // render at that moment (the truth records it) and send. Frames stay periodic.
+    guint32 period_us = 0;
+    arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
+                                  &period_us);
+    const double wait_s = 1e-6 * period_us - owner->config_.render_margin_s;
+    if (wait_s > 0.0 && wait_s < 0.1) {
+      timespec ts{};
+      clock_gettime(CLOCK_MONOTONIC, &ts);
+      const long ns = ts.tv_nsec + static_cast<long>(wait_s * 1e9);
+      ts.tv_sec += ns / 1000000000L;
+      ts.tv_nsec = ns % 1000000000L;
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+    }
+    const auto c0 = std::chrono::steady_clock::now();
+    const double t = host_now_s();
+    Vec2 p, v, a;
+    owner->stage_->state(t, p, v, a);
+    const auto& cam = owner->config_.scene.camera;
+    // As the simulated loop does: a blur below 1e-3 px changes no grey level.
+    Vec2 v_blur = v;
+    if (std::abs(v_blur.x) * cam.exposure_s < 1e-3 * cam.um_per_px_x) v_blur.x = 0.0;
+    if (std::abs(v_blur.y) * cam.exposure_s < 1e-3 * cam.um_per_px_y) v_blur.y = 0.0;
+    const std::uint64_t id = arv_buffer_get_frame_id(buffer);
+    // GigE Vision 1 carries 16-bit block ids: the truth is keyed by those.
+    const std::uint64_t key = id & 0xFFFFu;
+    if (w == cam.width_px && h == cam.height_px) {
+      renderer->render(p, v_blur, id, GrayView(out, w, h));
+    } else {
+      renderer->render(p, v_blur, id, scratch.view());
+      std::memset(out, 0, static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+      const int cw = std::min(w, cam.width_px), ch = std::min(h, cam.height_px);
+      for (int y = 0; y < ch; ++y) {
+        std::memcpy(out + static_cast<std::ptrdiff_t>(y) * w, scratch.view().row(y),
+                    static_cast<std::size_t>(cw));
+      }
+    }
+    Slot& slot = owner->slots_[key % kTruthSlots];
+    slot.seq.store(2 * key + 1, std::memory_order_release);
+    slot.truth = {t, p, v};
+    slot.seq.store(2 * key + 2, std::memory_order_release);
+    owner->rendered_.fetch_add(1, std::memory_order_relaxed);
+    const double us =
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - c0).count();
+    if (us > owner->render_us_max_.load(std::memory_order_relaxed)) {
+      owner->render_us_max_.store(us, std::memory_order_relaxed);
+    }
+  }
+};
+
+VirtualCamera::~VirtualCamera() { shut_down(); }
+
+Expected<std::unique_ptr<VirtualCamera>> VirtualCamera::create(const VirtualCameraConfig& cfg) {
+  Error errors;
+  errors.merge(sim::validate(cfg.scene));
+  errors.merge(sim::validate(cfg.stage));
+  if (!(cfg.packet_loss >= 0.0 && cfg.packet_loss <= 0.5)) {
+    errors.add("virtual camera: packet loss " + std::to_string(cfg.packet_loss) +
+               ": must be in [0, 0.5]");
+  }
+  if (cfg.serial.empty() || cfg.serial.size() > 15) {
+    errors.add("virtual camera: serial \"" + cfg.serial + "\": must have 1 to 15 characters");
+  }
+  GInetAddress* address = g_inet_address_new_from_string(cfg.interface_address.c_str());
+  if (address == nullptr) {
+    errors.add("virtual camera: interface address \"" + cfg.interface_address +
+               "\": must be an IPv4 address of this host (127.0.0.1: loopback only)");
+  } else {
+    g_object_unref(address);
+  }
+  if (!errors.empty()) return errors;
+  auto renderer = sim::CameraSimulator::create(cfg.scene);
+  if (!renderer) return renderer.error();
+  std::unique_ptr<VirtualCamera> vc(new VirtualCamera());
+  vc->config_ = cfg;
+  vc->stage_ = std::make_unique<LiveStage>(cfg.stage);
+  vc->stage_->reset(host_now_s());
+  vc->impl_ = std::make_unique<Impl>();
+  Impl& m = *vc->impl_;
+  m.owner = vc.get();
+  m.renderer.emplace(std::move(*renderer));
+  m.scratch = Image(cfg.scene.camera.width_px, cfg.scene.camera.height_px);
+  // NULL: the GenICam description built into libaravis for its fake camera.
+  m.fake = arv_gv_fake_camera_new_full(cfg.interface_address.c_str(), cfg.serial.c_str(), nullptr);
+  if (m.fake == nullptr || !arv_gv_fake_camera_is_running(m.fake)) {
+    return Error("virtual camera: cannot serve on " + cfg.interface_address +
+                 ": the GigE Vision ports (UDP 3956) could not be bound (another camera "
+                 "serving there?)");
+  }
+  g_object_set(m.fake, "gvsp-lost-ratio", cfg.packet_loss, nullptr);
+  ArvFakeCamera* fc = arv_gv_fake_camera_get_fake_camera(m.fake);
+  // The scene's image as the sensor; the client sets the region it wants.
+  arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_WIDTH,
+                                 static_cast<guint32>(cfg.scene.camera.width_px));
+  arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT,
+                                 static_cast<guint32>(cfg.scene.camera.height_px));
+  arv_fake_camera_set_fill_pattern(fc, &Impl::fill, &m);
+  return vc;
+}
+
+std::string VirtualCamera::device_id() const { return "Aravis-Fake-" + config_.serial; }
+
+bool VirtualCamera::truth(std::uint64_t frame_id, ExposureTruth& out) const noexcept {
+  const std::uint64_t key = frame_id & 0xFFFFu;
+  const Slot& slot = slots_[key % kTruthSlots];
+  const std::uint64_t s0 = slot.seq.load(std::memory_order_acquire);
+  if (s0 != 2 * key + 2) return false;
+  out = slot.truth;
+  std::atomic_thread_fence(std::memory_order_acquire);
+  return slot.seq.load(std::memory_order_relaxed) == s0;
+}
+
+void VirtualCamera::shut_down() noexcept {
+  if (impl_ && impl_->fake != nullptr) {
+    g_object_unref(impl_->fake);  // joins its thread
+    impl_->fake = nullptr;
+  }
+}
+
+}  // namespace kiloservo::camera

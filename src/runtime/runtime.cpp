@@ -1,0 +1,303 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/runtime/runtime.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+#include <vector>
+
+#include "kiloservo/runtime/spsc_ring.hpp"
+
+namespace kiloservo::runtime {
+namespace {
+
+using camera::FrameStatus;
+using camera::host_now_s;
+
+struct LogRecord {
+  control::FrameRecord rec;
+  double arrival_us = 0.0;   // buffer arrival → command
+  double exposure_us = 0.0;  // exposure → command
+  bool stepped = false;      // a whole frame went through the encoder
+  bool truth = false;
+  bool servoed = false;
+  bool position_ok = false;
+};
+
+LatencyFigures figures(std::vector<double> v) {
+  LatencyFigures f;
+  if (v.empty()) return f;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double p) {
+    const auto i = static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1;
+    return v[std::min(i, v.size() - 1)];
+  };
+  f.p50_us = at(0.5);
+  f.p99_us = at(0.99);
+  f.max_us = v.back();
+  return f;
+}
+
+bool at_rest(Vec2 f) { return f.x == 0.0 && f.y == 0.0; }
+
+}  // namespace
+
+Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSource& source,
+                                    camera::LiveStage* stage, const camera::TruthSource* truth,
+                                    const std::atomic<bool>* interrupt) {
+  Error errors;
+  if (!(cfg.duration_s > 0.0) || cfg.duration_s > 86400.0) {
+    errors.add("run: duration " + std::to_string(cfg.duration_s) + " s: must be in (0, 86400]");
+  }
+  if (!(cfg.watchdog_periods >= 1.0) || cfg.watchdog_periods > 3.0) {
+    errors.add("run: watchdog " + std::to_string(cfg.watchdog_periods) +
+               " frame periods: must be in [1, 3] (a lost camera stops the stage within three)");
+  }
+  if (cfg.log_capacity < 16) errors.add("run: log capacity must be at least 16 records");
+  auto servo = control::ServoLoop::create(cfg.loop);
+  if (!servo) errors.merge(servo.error());
+  if (!errors.empty()) return errors;
+  const double T = 1.0 / cfg.loop.scene.camera.fps;
+  const bool cv_mode = cfg.loop.mode == control::LoopMode::kConstantVelocity;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+
+  RuntimeResult res;
+  SpscRing<LogRecord> ring(cfg.log_capacity);
+  std::atomic<bool> logging_done{false};
+  std::vector<LogRecord> records;
+  records.reserve(static_cast<std::size_t>(cfg.duration_s / T * 1.05) + 4096);
+  std::thread logger([&] {
+    LogRecord r;
+    for (;;) {
+      bool any = false;
+      while (ring.pop(r)) {
+        records.push_back(r);
+        any = true;
+      }
+      if (!any) {
+        if (logging_done.load(std::memory_order_acquire)) {
+          while (ring.pop(r)) records.push_back(r);
+          return;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+    }
+  });
+  res.realtime = apply_realtime(cfg.realtime);
+
+  if (stage != nullptr) stage->reset(host_now_s());
+  if (auto s = source.start(); !s) {
+    logging_done.store(true, std::memory_order_release);
+    logger.join();
+    return s.error();
+  }
+  camera::Frame frame;
+  // Warm-up: the stream's first frames come irregularly (sockets, buffers, the camera's own
+  // start). Servoing starts once `warmup_frames` frames in a row came within 1.5 periods each;
+  // the stage is at rest meanwhile.
+  {
+    const double give_up = host_now_s() + cfg.first_frame_timeout_s;
+    int steady = 0;
+    double previous = -1.0;
+    while (steady < cfg.warmup_frames) {
+      const double left = give_up - host_now_s();
+      if (left <= 0.0 || (interrupt != nullptr && interrupt->load())) break;
+      const FrameStatus st = source.next(frame, std::min(left, 0.5));
+      if (st == FrameStatus::kClosed) break;
+      if (st == FrameStatus::kTimeout) continue;
+      const bool regular = previous >= 0.0 && frame.arrival_s - previous < 1.5 * T &&
+                           frame.missed_before == 0 && st == FrameStatus::kOk;
+      steady = regular ? steady + 1 : 0;
+      previous = frame.arrival_s;
+      source.release();
+    }
+    if (steady < cfg.warmup_frames) {
+      source.stop();
+      logging_done.store(true, std::memory_order_release);
+      logger.join();
+      return Error("camera: the stream did not settle within " +
+                   std::to_string(cfg.first_frame_timeout_s).substr(0, 4) + " s (" +
+                   std::to_string(cfg.warmup_frames) +
+                   " frames in a row within 1.5 frame periods each): is the camera streaming at " +
+                   std::to_string(cfg.loop.scene.camera.fps) + " fps?");
+    }
+  }
+  const auto wall0 = std::chrono::steady_clock::now();
+  bool have_first = false;
+  double t0 = 0.0, last_t = 0.0, last_arrival = host_now_s();
+  std::uint64_t last_id = 0;
+  double first_exposure = 0.0, last_exposure = 0.0;
+  std::uint64_t id_span = 0, dropped = 0;
+  int rest_frames = 0;
+  enum class End { kDuration, kCamera, kInterrupt, kFault } end = End::kDuration;
+  auto push = [&](const LogRecord& r) {
+    if (!ring.push(r)) ++dropped;
+  };
+
+  for (;;) {
+    if (interrupt != nullptr && interrupt->load(std::memory_order_relaxed) && !servo->stopping()) {
+      servo->stop("interrupted", last_t);
+      end = End::kInterrupt;
+    }
+    const double timeout = have_first ? cfg.watchdog_periods * T : cfg.first_frame_timeout_s;
+    const FrameStatus status = source.next(frame, timeout);
+    const double got = host_now_s();
+    if (status == FrameStatus::kTimeout || status == FrameStatus::kClosed) {
+      if (end == End::kDuration) end = End::kCamera;
+      break;
+    }
+    camera::ExposureTruth tr;
+    const bool known = truth != nullptr && truth->truth(frame.frame_id, tr);
+    const double exposure = known ? tr.exposure_s : frame.exposure_s;
+    if (!have_first) {
+      have_first = true;
+      t0 = exposure;
+      first_exposure = exposure;
+    } else {
+      id_span += frame.missed_before + 1;
+    }
+    last_id = frame.frame_id;
+    last_exposure = exposure;
+    last_arrival = frame.arrival_s;
+    const double t = exposure - t0;
+    // Frames that never arrived: predicted across (ServoLoop counts them against its limit).
+    const auto max_skip = static_cast<std::uint64_t>(cfg.loop.max_skipped_frames) + 1;
+    for (std::uint64_t i = std::min(frame.missed_before, max_skip); i >= 1; --i) {
+      servo->skip(t - static_cast<double>(i) * T);
+    }
+    res.frames_missed += frame.missed_before;
+    if (status == FrameStatus::kOk) {
+      servo->step(frame.image, t);
+      ++res.frames_complete;
+    } else {
+      servo->skip(t);
+      ++res.frames_incomplete;
+    }
+    const control::ServoOutput& so = servo->output();
+    const double tc = host_now_s();
+    if (stage != nullptr) stage->command(so.force_n, tc);
+    source.release();
+    LogRecord r;
+    r.rec.t_s = t;
+    r.rec.true_um = known ? tr.stage_um : Vec2{nan, nan};
+    r.rec.velocity_um_s = known ? tr.velocity_um_s : Vec2{nan, nan};
+    r.rec.acceleration_um_s2 = {nan, nan};
+    r.rec.measured_um = so.measured_um;
+    r.rec.reference_um = so.servoed ? so.reference_um : so.measured_um;
+    r.rec.force_n = so.force_n;
+    r.rec.detect_us = so.detect_us;
+    r.rec.loop_us = (tc - got) * 1e6;
+    r.rec.status = so.status;
+    r.arrival_us = (tc - frame.arrival_s) * 1e6;
+    r.exposure_us = (tc - exposure) * 1e6;
+    r.stepped = status == FrameStatus::kOk;
+    r.truth = known;
+    r.servoed = so.servoed && !servo->stopping();
+    r.position_ok = so.position_ok;
+    if (tc - exposure > T) ++res.deadline_misses;
+    push(r);
+    last_t = t;
+    if (servo->stopping()) {
+      if (end == End::kDuration && servo->first_fault() != nullptr) end = End::kFault;
+      rest_frames = at_rest(so.force_n) ? rest_frames + 1 : 0;
+      if (rest_frames >= 5) break;
+    } else if (t >= cfg.duration_s) {
+      break;
+    }
+  }
+  // No more frames (the camera is gone) but the stage may be moving: the controlled stop on
+  // the host clock, one command per frame period.
+  if (end == End::kCamera) {
+    const double since_ms = (host_now_s() - last_arrival) * 1e3;
+    servo->stop("camera-lost", last_t);
+    if (stage != nullptr) stage->command(servo->output().force_n, host_now_s());
+    res.stop_reason =
+        have_first
+            ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) + " ms after frame " +
+                  std::to_string(last_id) + " (it disappeared or stalled): the stage was stopped"
+            : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
+    double t = last_t;
+    for (int i = 0; i < 20000; ++i) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(T));
+      t += T;
+      servo->stop("camera-lost", t);
+      if (stage != nullptr) stage->command(servo->output().force_n, host_now_s());
+      rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
+      if (rest_frames >= 5) break;
+    }
+  } else if (end == End::kInterrupt) {
+    res.stop_reason = "interrupted: the stage was stopped";
+  } else if (end == End::kFault) {
+    res.stop_reason = std::string("fault: ") + servo->first_fault() +
+                      " at t = " + std::to_string(servo->first_fault_t_s()) +
+                      " s: the stage was stopped";
+  }
+  source.stop();
+  logging_done.store(true, std::memory_order_release);
+  logger.join();
+  res.log_dropped = dropped;
+
+  // The report.
+  const camera::SourceCounters counters = source.counters();
+  (void)counters;
+  res.frames_expected = have_first ? id_span + 1 : 0;
+  res.frame_rate_fps = last_exposure > first_exposure
+                           ? static_cast<double>(id_span) / (last_exposure - first_exposure)
+                           : 0.0;
+  control::ClosedLoopResult& out = res.loop;
+  out.frames.reserve(records.size());
+  std::vector<double> detect_us, arrival_us, exposure_us, processing_us;
+  double enc_sum2 = 0.0, trk_sum2 = 0.0, trk_max = 0.0, vel_max = 0.0;
+  std::size_t enc_n = 0, trk_n = 0, vel_n = 0;
+  for (const auto& r : records) {
+    out.frames.push_back(r.rec);
+    if (!r.position_ok) ++out.frames_lost;
+    arrival_us.push_back(r.arrival_us);
+    exposure_us.push_back(r.exposure_us);
+    processing_us.push_back(r.rec.loop_us);
+    if (r.stepped) detect_us.push_back(r.rec.detect_us);
+    if (r.truth) res.truth_known = true;
+    if (r.truth && r.position_ok) {
+      const Vec2 e = r.rec.measured_um - r.rec.true_um;
+      enc_sum2 += dot(e, e);
+      ++enc_n;
+    }
+    if (cv_mode && r.truth && r.servoed && r.rec.t_s >= cfg.loop.skip_s) {
+      const Vec2 e = r.rec.reference_um - r.rec.true_um;
+      trk_sum2 += dot(e, e);
+      trk_max = std::max(trk_max, norm(e));
+      ++trk_n;
+      vel_max = std::max(vel_max, std::abs(r.rec.velocity_um_s.x - cfg.loop.velocity_um_s) /
+                                      std::abs(cfg.loop.velocity_um_s) * 100.0);
+      ++vel_n;
+    }
+  }
+  out.faults = servo->faults();
+  if (servo->first_fault() != nullptr) {
+    out.first_fault = std::string(servo->first_fault()) +
+                      " at t = " + std::to_string(servo->first_fault_t_s()) + " s";
+  }
+  if (enc_n > 0) out.encoder_error_um_rms = std::sqrt(enc_sum2 / static_cast<double>(enc_n));
+  if (trk_n > 0) {
+    out.tracking_error_um_rms = std::sqrt(trk_sum2 / static_cast<double>(trk_n));
+    out.tracking_error_um_max = trk_max;
+  }
+  if (vel_n > 0) out.feature_velocity_error_pct_max = vel_max;
+  const LatencyFigures det = figures(detect_us);
+  out.detect_us_p50 = det.p50_us;
+  out.detect_us_p99 = det.p99_us;
+  res.arrival_to_command_us = arrival_us;
+  res.exposure_to_command_us = exposure_us;
+  res.arrival_to_command = figures(arrival_us);
+  res.exposure_to_command = figures(exposure_us);
+  res.processing = figures(processing_us);
+  out.loop_latency_us_p50 = res.arrival_to_command.p50_us;
+  out.loop_latency_us_p99 = res.arrival_to_command.p99_us;
+  out.loop_latency_us_max = res.arrival_to_command.max_us;
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  return res;
+}
+
+}  // namespace kiloservo::runtime

@@ -1,0 +1,10 @@
+kiloservo_add_test(runtime_tests
+  SOURCES spsc_ring_test.cpp realtime_test.cpp
+  DEPS kiloservo::runtime)
+# The loop on the virtual camera: the GigE Vision port on loopback, one test at a time.
+add_executable(runtime_gige_tests runtime_test.cpp)
+target_link_libraries(runtime_gige_tests PRIVATE kiloservo::runtime kiloservo::sim
+                                                 kiloservo_test_support GTest::gtest_main)
+kiloservo_warnings(runtime_gige_tests)
+gtest_discover_tests(runtime_gige_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600 RESOURCE_LOCK kiloservo_gige_loopback)
