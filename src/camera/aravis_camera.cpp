@@ -165,11 +165,11 @@ Expected<void> AravisCamera::start() {
     m.stream = arv_camera_create_stream(m.camera, &on_stream_event, &m, &e);
     if (m.stream == nullptr) return Error(name + ": cannot create the stream: " + take(e));
     if (ARV_IS_GV_STREAM(m.stream)) {
-      // A frame with a missing packet is given up after 2 frame periods, not the default 100 ms:
+      // A frame with a missing packet is given up after 1.5 frame periods, not the default 100 ms:
       // the loop predicts across it and must not wait. Resends are left to the camera's support.
-      const auto retention_us = static_cast<guint>(std::max(2000.0, 2.0 * m.period_s * 1e6));
+      const auto retention_us = static_cast<guint>(std::max(1000.0, 1.5 * m.period_s * 1e6));
       g_object_set(m.stream, "frame-retention", retention_us, "packet-timeout",
-                   static_cast<guint>(std::max(500.0, m.period_s * 1e6)), nullptr);
+                   static_cast<guint>(std::max(500.0, 0.5 * m.period_s * 1e6)), nullptr);
     }
     const auto payload = static_cast<guint>(arv_camera_get_payload(m.camera, &e));
     if (e != nullptr) return Error(name + ": PayloadSize: " + take(e));
@@ -193,24 +193,31 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
     frame.status = FrameStatus::kClosed;
     return frame.status;
   }
-  const auto timeout_us = static_cast<guint64>(std::max(0.0, timeout_s) * 1e6);
-  ArvBuffer* b = arv_stream_timeout_pop_buffer(m.stream, timeout_us);
-  if (b == nullptr) {
-    ++m.counters.timeouts;
-    frame.status = FrameStatus::kTimeout;
-    return frame.status;
+  const double deadline_s = host_now_s() + std::max(0.0, timeout_s);
+  ArvBuffer* b = nullptr;
+  std::uint64_t id = 0;
+  for (;;) {
+    const double left_s = deadline_s - host_now_s();
+    b = left_s > 0.0 ? arv_stream_timeout_pop_buffer(m.stream, static_cast<guint64>(left_s * 1e6))
+                     : arv_stream_try_pop_buffer(m.stream);
+    if (b == nullptr) {
+      ++m.counters.timeouts;
+      frame.status = FrameStatus::kTimeout;
+      return frame.status;
+    }
+    id = arv_buffer_get_frame_id(b);
+    // A frame older than the last one delivered (an incomplete frame given up after a newer one
+    // completed): already counted as lost by the gap, and too late to use.
+    // GigE Vision 1 block ids are 16 bits: ids are compared modulo 2^16.
+    const std::uint64_t ahead = (id - m.last_id) & 0xFFFFu;
+    const bool stale = m.have_last_id && (ahead == 0 || ahead >= 32768);
+    if (!stale) break;
+    arv_stream_push_buffer(m.stream, b);
   }
   m.current = b;
   const double steady_minus_real = steady_minus_real_s();
-  const std::uint64_t id = arv_buffer_get_frame_id(b);
   std::uint64_t missed = 0;
-  if (m.have_last_id) {
-    if (id > m.last_id) {
-      missed = id - m.last_id - 1;
-    } else if (m.last_id - id > 32768) {  // a 16-bit block id wrapped (0 is not used)
-      missed = (65535 - m.last_id) + (id > 0 ? id - 1 : 0);
-    }
-  }
+  if (m.have_last_id) missed = ((id - m.last_id) & 0xFFFFu) - 1;
   m.have_last_id = true;
   m.last_id = id;
   missed = std::min<std::uint64_t>(missed, 1000000);

@@ -240,8 +240,6 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   res.log_dropped = dropped;
 
   // The report.
-  const camera::SourceCounters counters = source.counters();
-  (void)counters;
   res.frames_expected = have_first ? id_span + 1 : 0;
   res.frame_rate_fps = last_exposure > first_exposure
                            ? static_cast<double>(id_span) / (last_exposure - first_exposure)

@@ -125,10 +125,13 @@ TEST(Runtime, ACameraThatDisappearsStopsTheStage) {
   ASSERT_TRUE(r) << r.error().what();
   EXPECT_NE(r->stop_reason.find("camera: no frame for"), std::string::npos) << r->stop_reason;
   EXPECT_GE(r->loop.faults, 1u);
+  // The brake ends with the forces at zero; friction takes the rest (the model brake is open
+  // loop, so a little speed may be left): at rest soon after.
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
   Vec2 p, v, a;
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
-  std::printf("%s; stage at rest: %.3f µm/s\n", r->stop_reason.c_str(), norm(v));
-  EXPECT_LT(norm(v), 100.0);  // braked from 20 mm/s to (nearly) rest
+  std::printf("%s; stage speed 0.1 s later: %.3f µm/s\n", r->stop_reason.c_str(), norm(v));
+  EXPECT_LT(norm(v), 10.0);  // braked from 20 mm/s
 }
 
 TEST(Runtime, AnInterruptStopsTheStageSafely) {
@@ -149,9 +152,10 @@ TEST(Runtime, AnInterruptStopsTheStageSafely) {
       << r->stop_reason;
   ASSERT_FALSE(r->loop.frames.empty());
   EXPECT_LT(r->loop.frames.back().t_s, 4.0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
   Vec2 p, v, a;
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
-  EXPECT_LT(norm(v), 100.0);
+  EXPECT_LT(norm(v), 10.0);
 }
 
 TEST(Runtime, BadSettingsAreReported) {
