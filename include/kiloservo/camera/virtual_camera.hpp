@@ -11,7 +11,7 @@
 // Timing: Aravis' camera thread starts a frame at each period's start and polls without sleeping
 // until the next one. The fill callback first sleeps until render_margin_s before the next slot,
 // then renders and returns: the frames stay periodic, their time is the render's, and the thread
-// is busy only ~40 % of the time — so it can run SCHED_FIFO (fifo_priority) without exhausting
+// is busy only ~60 % of the time — so it can run SCHED_FIFO (fifo_priority) without exhausting
 // the kernel's real-time budget.
 //
 // Threads: the fake camera's own thread renders (the renderer takes ~0.2 ms per frame) and sends
@@ -43,7 +43,7 @@ struct VirtualCameraConfig {
   std::string serial = "KS0001";
   double packet_loss = 0.0;  // probability that a GVSP packet is dropped, [0, 0.5]
   int fifo_priority = 0;     // >0: the camera's thread (render + send) at this SCHED_FIFO priority
-  double render_margin_s = 4e-4;  // render this long before the next frame's slot (see below)
+  double render_margin_s = 6e-4;  // render this long before the next frame's slot (see below)
   int cpu = -1;                   // pin the camera's thread to this CPU (negative: no affinity)
 };
 
