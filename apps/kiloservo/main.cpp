@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
   const std::vector<Command> commands = {
       add_config_command(app),   add_plan_command(app),      add_render_command(app),
       add_detect_command(app),   add_calibrate_command(app), add_encode_command(app),
-      add_simulate_command(app),
+      add_simulate_command(app), add_camera_command(app),    add_run_command(app),
+      add_demo_command(app),
   };
   try {
     app.parse(argc, argv);
