@@ -48,7 +48,7 @@ struct RunJob {
   std::string interface_address = "127.0.0.1";
   runtime::RealtimeSettings realtime;
   int camera_cpu = -1;  // virtual camera: its thread's CPU
-  bool table = false;  // a summary table instead of the JSON
+  bool table = false;   // a summary table instead of the JSON
 };
 int run_loop_job(const RunJob& job);
 void add_run_options(CLI::App* app, RunJob& job);
