@@ -1,58 +1,17 @@
 // SPDX-License-Identifier: MIT
 // The kiloservo binary end to end: exit status, messages on stderr, and no half-written output.
-#include <gtest/gtest.h>
-
-#include <sys/wait.h>
-
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
+
+#include "command_test.hpp"
 
 namespace {
 
+using kiloservo::testing::Outcome;
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int status;
-  std::string out;
-  std::string err;
-};
-
-class Cli : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("kiloservo_cli_" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-
-  Outcome run(const std::string& args) const {
-    const std::string cmd = std::string(KILOSERVO_BINARY_DIR) + "/kiloservo " + args + " >" +
-                            path("stdout") + " 2>" + path("stderr");
-    const int raw = std::system(cmd.c_str());
-    Outcome r{WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(path("stdout")), slurp(path("stderr"))};
-    fs::remove(path("stdout"));
-    fs::remove(path("stderr"));
-    return r;
-  }
-  static std::string slurp(const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
-  std::size_t files() const {
-    return static_cast<std::size_t>(
-        std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}));
-  }
-  fs::path dir_;
-};
+class Cli : public kiloservo::testing::CommandTest {};
 
 std::size_t lines(const std::string& s) {
   std::size_t n = 0;

@@ -1,51 +1,19 @@
 // SPDX-License-Identifier: MIT
 // kiloservo calibrate and kiloservo encode end to end: output columns, exit status, messages.
-#include <gtest/gtest.h>
-
-#include <sys/wait.h>
-
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
+
+#include "command_test.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int status;
-  std::string out;
-  std::string err;
-};
+using kiloservo::testing::Outcome;
 
-class EncodeCommand : public ::testing::Test {
+class EncodeCommand : public kiloservo::testing::CommandTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("kiloservo_encode_" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  Outcome run(const std::string& args) const {
-    const std::string cmd = std::string(KILOSERVO_BINARY_DIR) + "/kiloservo " + args + " >" +
-                            path("stdout") + " 2>" + path("stderr");
-    const int raw = std::system(cmd.c_str());
-    Outcome r{WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(path("stdout")), slurp(path("stderr"))};
-    fs::remove(path("stdout"));
-    fs::remove(path("stderr"));
-    return r;
-  }
-  static std::string slurp(const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
   // Frames of the default scene moving at 20 mm/s along x.
   std::string sequence(int frames) const {
     std::string list;
@@ -58,7 +26,6 @@ class EncodeCommand : public ::testing::Test {
     }
     return list;
   }
-  fs::path dir_;
 };
 
 std::size_t lines(const std::string& s) {
