@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/detect/feature_detector.hpp"
+#include "kiloservo/io/config_schema.hpp"
 
 #include <algorithm>
 #include <array>
@@ -32,12 +33,7 @@ const char* to_string(DetectStatus status) noexcept {
 Error validate(const DetectorConfig& c) {
   Error errors;
   const auto check = [&errors](const char* name, double value, double lo, double hi) {
-    if (!(value >= lo && value <= hi)) {
-      char message[160];
-      std::snprintf(message, sizeof message, "detect: %s = %g: must be in [%g, %g]", name, value,
-                    lo, hi);
-      errors.add(message);
-    }
+    io::check_bounds(errors, std::string("detect: ") + name, value, io::Bounds{lo, hi});
   };
   check("histogram_row_step", c.histogram_row_step, 1, 16);
   check("min_contrast_grey", c.min_contrast_grey, 0, 255);

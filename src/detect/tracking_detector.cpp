@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/detect/tracking_detector.hpp"
+#include "kiloservo/io/config_schema.hpp"
 
 #include <algorithm>
 #include <array>
@@ -69,12 +70,7 @@ const char* to_string(TrackStatus status) noexcept {
 Error validate(const TrackingConfig& c) {
   Error errors = validate(c.detector);
   const auto check = [&errors](const char* name, double value, double lo, double hi) {
-    if (!(value >= lo && value <= hi)) {
-      char message[160];
-      std::snprintf(message, sizeof message, "tracking: %s = %g: must be in [%g, %g]", name, value,
-                    lo, hi);
-      errors.add(message);
-    }
+    io::check_bounds(errors, std::string("tracking: ") + name, value, io::Bounds{lo, hi});
   };
   check("max_shift_error_px", c.max_shift_error_px, 0.01, 100);
   check("recentre_px", c.recentre_px, 0, 100);

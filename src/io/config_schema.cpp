@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <map>
 
@@ -21,6 +22,13 @@ std::string format_number(double value) {
   // TOML floats need a '.', 'e' or 'inf'/'nan'; make integral values read back as floats.
   if (s.find_first_of(".en") == std::string::npos) s += ".0";
   return s;
+}
+
+void check_bounds(Error& errors, std::string_view what, double value, const Bounds& bounds) {
+  if (std::isfinite(value) && bounds.contains(value)) return;
+  char shown[32];
+  std::snprintf(shown, sizeof shown, "%g", value);
+  errors.add(std::string(what) + " = " + shown + ": " + bounds.describe());
 }
 
 std::string Bounds::describe() const {

@@ -74,4 +74,8 @@ class ConfigSchema {
 // Formats a double the way the config file and messages show it (shortest round-trip form).
 std::string format_number(double value);
 
+// Adds "WHAT = VALUE: RULE" to `errors` when `value` is not finite or outside `bounds`: the one
+// range check of every module's validate().
+void check_bounds(Error& errors, std::string_view what, double value, const Bounds& bounds);
+
 }  // namespace kiloservo::io
