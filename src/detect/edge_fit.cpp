@@ -4,6 +4,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace kiloservo::detect {
 namespace {
 
@@ -19,10 +23,33 @@ inline V2 load2(const double* p) noexcept {
   return v;
 }
 inline double lanes(V2 v) noexcept { return v[0] + v[1]; }
+// |v| and max(a, b) lane by lane, without the compare-and-blend of a vector ternary.
+using I2 = std::int64_t __attribute__((vector_size(16)));
+inline V2 abs2(V2 v) noexcept {
+  constexpr std::int64_t kMagnitude = 0x7fffffffffffffff;
+  return reinterpret_cast<V2>(reinterpret_cast<I2>(v) & I2{kMagnitude, kMagnitude});
+}
+inline V2 max2(V2 a, V2 b) noexcept {
+#if defined(__SSE2__)
+  return _mm_max_pd(a, b);
+#else
+  return V2{std::max(a[0], b[0]), std::max(a[1], b[1])};
+#endif
+}
 
-struct Sums {
-  double n = 0.0, s = 0.0, ss = 0.0, t = 0.0, st = 0.0;
-};
+// How many of the m values a have k·a < largest.
+std::size_t count_below(const double* a, std::size_t m, double k, double largest) noexcept {
+  const V2 k2 = {k, k};
+  const V2 l2 = {largest, largest};
+  I2 count2 = {};
+  std::size_t j = 0;
+  for (; j + 2 <= m; j += 2) count2 -= reinterpret_cast<I2>(k2 * load2(a + j) < l2);
+  std::size_t below = static_cast<std::size_t>(count2[0] + count2[1]);
+  for (; j < m; ++j) below += k * a[j] < largest ? std::size_t{1} : std::size_t{0};
+  return below;
+}
+
+using Sums = LineSums;
 
 Sums sums_all(std::span<const double> s, std::span<const double> t, double s0, double t0) noexcept {
   const std::size_t size = s.size();
@@ -66,12 +93,7 @@ Sums sums_inliers(std::span<const double> s, std::span<const double> t,
   return out;
 }
 
-bool least_squares(std::span<const double> s, std::span<const double> t,
-                   std::span<const std::uint8_t> inlier, bool all, EdgeLine& line) noexcept {
-  if (s.empty()) return false;
-  const double s0 = s[0];
-  const double t0 = t[0];
-  const Sums sum = all ? sums_all(s, t, s0, t0) : sums_inliers(s, t, inlier, s0, t0);
+bool solve(const Sums& sum, double s0, double t0, EdgeLine& line) noexcept {
   if (sum.n < 2.0) return false;
   const double mean_s = sum.s / sum.n;
   const double mean_t = sum.t / sum.n;
@@ -84,16 +106,28 @@ bool least_squares(std::span<const double> s, std::span<const double> t,
   return true;
 }
 
+bool least_squares(std::span<const double> s, std::span<const double> t,
+                   std::span<const std::uint8_t> inlier, bool all, EdgeLine& line) noexcept {
+  if (s.empty()) return false;
+  const double s0 = s[0];
+  const double t0 = t[0];
+  return solve(all ? sums_all(s, t, s0, t0) : sums_inliers(s, t, inlier, s0, t0), s0, t0, line);
+}
+
 }  // namespace
 
 EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
                        std::span<std::uint8_t> inlier, std::span<double> scratch,
-                       const EdgeFitOptions& options) noexcept {
+                       const EdgeFitOptions& options, const LineSums* all_sums) noexcept {
   EdgeLine line;
   const std::size_t size = s.size();
   line.points = static_cast<int>(size);
   std::fill(inlier.begin(), inlier.end(), std::uint8_t{1});
-  if (!least_squares(s, t, inlier, true, line)) return line;
+  if (all_sums != nullptr) {
+    if (size == 0 || !solve(*all_sums, all_sums->s0, all_sums->t0, line)) return line;
+  } else if (!least_squares(s, t, inlier, true, line)) {
+    return line;
+  }
   const double k = options.reject_sigmas * 1.4826;
   bool all = true;          // every point is an inlier
   double all_sum_sq = 0.0;  // the residuals' squares while every point is an inlier
@@ -109,9 +143,9 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
       std::size_t i = 0;
       for (; i + 2 <= size; i += 2) {
         const V2 r = load2(&t[i]) - (c0 + c1 * (load2(&s[i]) - ref));
-        const V2 a = r < 0.0 ? -r : r;
+        const V2 a = abs2(r);
         __builtin_memcpy(&scratch[i], &a, sizeof a);
-        largest2 = a > largest2 ? a : largest2;
+        largest2 = max2(a, largest2);
         sq2 += r * r;
       }
       double largest = std::max(largest2[0], largest2[1]);
@@ -128,10 +162,7 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
       // median (the sorted element m/2) has k·median >= largest. Counting is a pass, the median
       // a selection; the exact gate is needed only when a point is about to go.
       if (largest <= options.min_tolerance_px) break;
-      std::size_t below = 0;
-      for (std::size_t j = 0; j < m; ++j) {
-        below += k * scratch[j] < largest ? std::size_t{1} : std::size_t{0};
-      }
+      const std::size_t below = count_below(scratch.data(), m, k, largest);
       if (below <= m / 2) break;
     } else {
       for (std::size_t i = 0; i < size; ++i) {

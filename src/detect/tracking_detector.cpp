@@ -8,50 +8,17 @@
 #include <cstdio>
 #include <numbers>
 
-#include "kiloservo/detect/subpixel_edge.hpp"
+#include "edge_pass.hpp"
 
 namespace kiloservo::detect {
 namespace {
 
-enum { kTop = 0, kBottom = 1, kLeft = 2, kRight = 3 };
-constexpr bool kAlongX[4] = {true, true, false, false};
-constexpr bool kFeatureAfter[4] = {true, false, true, false};  // feature on the +t side
-
-PixelLine profile(ConstGrayView image, bool along_x, int s) noexcept {
-  if (along_x) return {image.data() + s, image.stride(), 0, image.height() - 1};
-  return {image.row(s), 1, 0, image.width() - 1};
-}
-
-// Linear regression of a grey level along an edge.
-struct LevelFit {
-  double n = 0, s = 0, ss = 0, v = 0, sv = 0;
-  void add(double at, double value) noexcept {
-    n += 1;
-    s += at;
-    ss += at * at;
-    v += value;
-    sv += at * value;
-  }
-  // The level along the edge, v(s) = v0 + slope·s: linear when the samples span enough of it.
-  struct Line {
-    double v0;
-    double slope;
-    [[nodiscard]] double at(double where) const noexcept { return v0 + slope * where; }
-  };
-  [[nodiscard]] Line line() const noexcept {
-    const double ms = s / n;
-    const double mv = v / n;
-    const double var = ss / n - ms * ms;
-    if (n < 8 || var < 4.0) return {mv, 0.0};
-    const double slope = (sv / n - ms * mv) / var;
-    return {mv - slope * ms, slope};
-  }
-};
-
-std::array<Vec2, 4> corners_of(const EdgeLine* l) noexcept {  // TL, TR, BL, BR
-  return {intersect(l[kTop], l[kLeft]), intersect(l[kTop], l[kRight]),
-          intersect(l[kBottom], l[kLeft]), intersect(l[kBottom], l[kRight])};
-}
+using pass::corners_of;
+using pass::kAlongX;
+using pass::kBottom;
+using pass::kLeft;
+using pass::kRight;
+using pass::kTop;
 
 }  // namespace
 
@@ -93,141 +60,26 @@ TrackingWorkspace::TrackingWorkspace(const TrackingConfig& config, int max_width
       empty_sites_(4 * tracks_.size()),
       features_(tracks_.size()) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
-  for (auto* v : {&s_, &t_, &half_, &sums_, &lengths_, &outside_}) v->resize(4 * n);
+  for (auto* v : {&s_, &t_, &half_, &sums_, &outside_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
+  grey_.resize(5 * n);
 }
 
 struct TrackingAccess {
   using Track = TrackingWorkspace::Track;
 
   // One pass of area edge points along the straight part of each edge, every `step` px, and
-  // robust lines through them: `lines` in, refitted lines out.
+  // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out.
   static bool refit(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
                     EdgeLine* lines, int step) noexcept {
-    const auto c = corners_of(lines);
-    const double h = config.detector.edge_window_px;
-    const double m = config.detector.corner_margin_px;
-    const std::size_t stride = ws.s_.size() / 4;
-    std::array<LevelFit, 4> substrate{}, feature{};
-    std::array<std::size_t, 4> counts{};
-    const double ends[4][2] = {
-        {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
-    for (std::size_t e = 0; e < 4; ++e) {
-      const bool along_x = kAlongX[e];
-      const int limit = (along_x ? image.width() : image.height()) - 1;
-      if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
-      const int s_lo = std::max(static_cast<int>(std::ceil(ends[e][0] + m)), 0);
-      const int s_hi = std::min(static_cast<int>(std::floor(ends[e][1] - m)), limit);
-      const int away = kFeatureAfter[e] ? -1 : 1;
-      double* s = ws.s_.data() + stride * e;
-      double* t = ws.t_.data() + stride * e;
-      double* half = ws.half_.data() + stride * e;
-      double* sums = ws.sums_.data() + stride * e;
-      double* lengths = ws.lengths_.data() + stride * e;
-      double* outside = ws.outside_.data() + stride * e;
-      std::size_t n = 0;
-      // The fast path: every window and level pixel of the edge inside the image, and a window of
-      // a whole number of pixels (2h = m): m − 1 whole pixels and two partial ones that add to 1.
-      const int across = (along_x ? image.height() : image.width()) - 1;
-      const double t_a = lines[e].at(s_lo), t_b = lines[e].at(s_hi);
-      const int whole_m = static_cast<int>(2.0 * h);
-      if (whole_m == 2.0 * h && std::min(t_a, t_b) - h - 3.0 >= 0.0 &&
-          std::max(t_a, t_b) + h + 3.0 <= across && s_hi - s_lo + 1 <= static_cast<int>(stride)) {
-        const std::ptrdiff_t along = along_x ? 1 : image.stride();   // next k
-        const std::ptrdiff_t step_u = along_x ? image.stride() : 1;  // next u
-        const std::uint8_t* base = image.data();
-        LevelFit& sub = substrate[e];
-        LevelFit& fea = feature[e];
-        for (int k = s_lo; k <= s_hi; k += step) {
-          const double t0 = lines[e].at(k);
-          const double lo = t0 - h;
-          const int u0 = floor_int(lo + 0.5);
-          const double w0 = u0 + 0.5 - lo;
-          const std::uint8_t* q = base + k * along + u0 * step_u;
-          int whole = 0;
-          for (int i = 1; i < whole_m; ++i) whole += q[i * step_u];
-          s[n] = k;
-          t[n] = t0;
-          half[n] = h;
-          sums[n] = w0 * q[0] + whole + (1.0 - w0) * q[whole_m * step_u];
-          lengths[n] = 2.0 * h;
-          outside[n] = 0.0;
-          ++n;
-          const std::uint8_t* line0 = base + k * along;
-          const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
-          const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
-          const double b2 = line0[ub * step_u] + line0[(ub + away) * step_u];
-          const double f2 = line0[uf * step_u] + line0[(uf - away) * step_u];
-          sub.n += 2.0;
-          sub.s += 2.0 * k;
-          sub.ss += 2.0 * k * k;
-          sub.v += b2;
-          sub.sv += k * b2;
-          fea.n += 2.0;
-          fea.s += 2.0 * k;
-          fea.ss += 2.0 * k * k;
-          fea.v += f2;
-          fea.sv += k * f2;
-        }
-        counts[e] = n;
-        continue;
-      }
-      for (int k = s_lo; k <= s_hi && n < stride; k += step) {
-        const PixelLine line = profile(image, along_x, k);
-        const double t0 = lines[e].at(k);
-        const double hk = std::min({h, t0 + 0.5, line.last + 0.5 - t0});
-        if (hk < 0.5) continue;
-        const WindowSum sum = window_sum(line, t0 - hk, t0 + hk);
-        s[n] = k;
-        t[n] = t0;
-        half[n] = hk;
-        sums[n] = sum.inside;
-        lengths[n] = sum.inside_length;
-        outside[n] = sum.outside_length;
-        ++n;
-        const int ub = floor_int(t0 + away * (h + 1.0) + 0.5);
-        const int uf = floor_int(t0 - away * (h + 1.0) + 0.5);
-        for (int j = 0; j < 2; ++j) {
-          if (line.inside(ub + away * j)) substrate[e].add(k, line.at(ub + away * j));
-          if (line.inside(uf - away * j)) feature[e].add(k, line.at(uf - away * j));
-        }
-      }
-      counts[e] = n;
-    }
-    for (std::size_t e = 0; e < 4; ++e) {
-      const std::size_t n = counts[e];
-      if (n < 3) return false;
-      const std::size_t other = kAlongX[e] ? 2 : 0;  // the perpendicular pair lends its levels
-      const LevelFit* sub = &substrate[e];
-      const LevelFit* fea = &feature[e];
-      if (sub->n < 2)
-        sub = substrate[other].n >= substrate[other + 1].n ? &substrate[other]
-                                                           : &substrate[other + 1];
-      if (fea->n < 2)
-        fea = feature[other].n >= feature[other + 1].n ? &feature[other] : &feature[other + 1];
-      if (sub->n < 1 || fea->n < 1) return false;
-      const bool own_sub = sub == &substrate[e];
-      const bool own_fea = fea == &feature[e];
-      double* s = ws.s_.data() + stride * e;
-      double* t = ws.t_.data() + stride * e;
-      const double* half = ws.half_.data() + stride * e;
-      const double* sums = ws.sums_.data() + stride * e;
-      const double* lengths = ws.lengths_.data() + stride * e;
-      const double* outside = ws.outside_.data() + stride * e;
-      const LevelFit::Line b_line = own_sub ? sub->line() : LevelFit::Line{sub->v / sub->n, 0.0};
-      const LevelFit::Line f_line = own_fea ? fea->line() : LevelFit::Line{fea->v / fea->n, 0.0};
-      for (std::size_t i = 0; i < n; ++i) {
-        const double b = b_line.at(s[i]);
-        const double f = f_line.at(s[i]);
-        if (std::abs(f - b) < 1.0) return false;
-        const WindowSum sum{sums[i], lengths[i], outside[i]};
-        t[i] = area_edge_position(sum, t[i] - half[i], t[i] + half[i], b, f, kFeatureAfter[e]);
-      }
-      lines[e] = fit_edge_line({s, n}, {t, n}, {ws.inlier_.data(), n}, {ws.scratch_.data(), n});
-      if (lines[e].inliers < 3) return false;
-    }
-    return true;
+    const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),       ws.half_.data(),
+                                ws.sums_.data(),    ws.outside_.data(), ws.grey_.data(),
+                                ws.scratch_.data(), ws.inlier_.data(),  ws.s_.size() / 4};
+    pass::EdgePass edge_pass(image, config.detector.edge_window_px,
+                             config.detector.corner_margin_px, scratch);
+    std::array<int, 4> first{}, count{};
+    return edge_pass.run(lines, step, nullptr, first, count);
   }
 
   static Feature feature_of(const EdgeLine* lines) noexcept {

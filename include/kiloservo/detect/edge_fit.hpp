@@ -35,10 +35,19 @@ struct EdgeFitOptions {
   double min_tolerance_px = 0.05;  // never reject closer than this
 };
 
-// `inlier` receives 1 for kept points; `scratch` holds at least s.size() doubles.
+// The sums of a least-squares pass over all the points, relative to a point (s0, t0) near them:
+// n, Σ(s - s0), Σ(s - s0)², Σ(t - t0), Σ(s - s0)(t - t0).
+struct LineSums {
+  double n = 0.0, s = 0.0, ss = 0.0, t = 0.0, st = 0.0;
+  double s0 = 0.0, t0 = 0.0;
+};
+
+// `inlier` receives 1 for kept points; `scratch` holds at least s.size() doubles. `all_sums`, if
+// given, are the sums of every point (the caller took them while computing t): the first pass.
 EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
                        std::span<std::uint8_t> inlier, std::span<double> scratch,
-                       const EdgeFitOptions& options = {}) noexcept;
+                       const EdgeFitOptions& options = {},
+                       const LineSums* all_sums = nullptr) noexcept;
 
 // The crossing of a horizontal-ish edge y = h(x) and a vertical-ish edge x = v(y).
 Vec2 intersect(const EdgeLine& horizontal, const EdgeLine& vertical) noexcept;

@@ -101,8 +101,9 @@ class TrackingWorkspace {
   std::vector<Feature> features_;
   std::size_t feature_count_ = 0;
   // Per-edge scratch.
-  std::vector<double> s_, t_, half_, sums_, lengths_, outside_, scratch_;
+  std::vector<double> s_, t_, half_, sums_, outside_, scratch_;
   std::vector<std::uint8_t> inlier_;
+  std::vector<std::int32_t> grey_;
   DetectStatus detect_status_ = DetectStatus::ok;
   FallbackReason reason_ = FallbackReason::none;
   std::uint64_t full_detections_ = 0;

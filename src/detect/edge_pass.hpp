@@ -1,0 +1,597 @@
+// SPDX-License-Identifier: MIT
+// One pass of area edge points over the four edges of a feature, and a robust line per edge: the
+// per-frame core of edge-fit (feature_detector.cpp) and of tracking (tracking_detector.cpp).
+//
+// For each edge, the windows [t - h, t + h] are centred on the given line t(s) along the straight
+// length between the corners (corner margin excluded), every `step` px; the substrate and feature
+// levels come from the two pixels just beyond the window on each side, fitted as lines along the
+// edge (vignetting); each profile gives the area edge position (subpixel_edge.hpp) and
+// fit_edge_line() the new line. An edge without level samples of its own (at the image border)
+// borrows those of the perpendicular pair.
+//
+// Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
+// with the sums of the general path but none of its per-pixel checks. A top or bottom edge is
+// read a row at a time, 16 columns per SSE2 vector where the target has it; the grey levels are
+// summed in integers (exact in any order), and the positions are computed two lanes at a time
+// together with the first least-squares sums of the line fit.
+//
+// Real-time contract: inline, noexcept, no allocation (the scratch is the caller's).
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "kiloservo/core/image.hpp"
+#include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/edge_fit.hpp"
+#include "kiloservo/detect/subpixel_edge.hpp"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace kiloservo::detect::pass {
+
+enum { kTop = 0, kBottom = 1, kLeft = 2, kRight = 3 };
+constexpr bool kAlongX[4] = {true, true, false, false};
+constexpr bool kFeatureAfter[4] = {true, false, true, false};  // feature on the +t side
+
+inline PixelLine profile(ConstGrayView image, bool along_x, int s) noexcept {
+  // An edge along x is crossed by column s; an edge along y by row s.
+  if (along_x) return {image.data() + s, image.stride(), 0, image.height() - 1};
+  return {image.row(s), 1, 0, image.width() - 1};
+}
+
+inline std::array<Vec2, 4> corners_of(const EdgeLine* l) noexcept {  // TL, TR, BL, BR
+  return {intersect(l[kTop], l[kLeft]), intersect(l[kTop], l[kRight]),
+          intersect(l[kBottom], l[kLeft]), intersect(l[kBottom], l[kRight])};
+}
+
+// Linear regression sums of a grey level along an edge, in integers (positions and grey levels
+// are integers): exact in any order.
+struct LevelSums {
+  std::int64_t n = 0, s = 0, ss = 0, v = 0, sv = 0;
+  void add(int at, int value) noexcept { add_pair_of(1, at, value); }
+  void add_pair_of(int count, int at, int value_sum) noexcept {
+    const std::int64_t a = at;
+    n += count;
+    s += count * a;
+    ss += count * a * a;
+    v += value_sum;
+    sv += a * value_sum;
+  }
+  // The level along the edge: linear when the samples span enough of it, else their mean.
+  struct Line {
+    double mean_s;
+    double mean_v;
+    double slope;
+    [[nodiscard]] double at(double where) const noexcept {
+      return mean_v + slope * (where - mean_s);
+    }
+  };
+  [[nodiscard]] Line line(bool linear) const noexcept {
+    const double dn = static_cast<double>(n);
+    const double ms = static_cast<double>(s) / dn;
+    const double mv = static_cast<double>(v) / dn;
+    const double var = static_cast<double>(ss) / dn - ms * ms;
+    if (!linear || n < 8 || var < 4.0) return {ms, mv, 0.0};
+    return {ms, mv, (static_cast<double>(sv) / dn - ms * mv) / var};
+  }
+};
+
+// Global levels, used where the local ones are too close to tell the sides apart.
+struct Levels {
+  double substrate;
+  double feature;
+};
+
+// Scratch for one pass: `stride` entries per edge in each of the double arrays, `5 * stride`
+// integers, `stride` residuals and inlier flags.
+struct Scratch {
+  double* s;
+  double* t;
+  double* half;
+  double* sums;
+  double* outside;
+  std::int32_t* grey;
+  double* residual;
+  std::uint8_t* inlier;
+  std::size_t stride;
+};
+
+class EdgePass {
+ public:
+  EdgePass(ConstGrayView image, double window_px, double corner_margin_px,
+           const Scratch& scratch) noexcept
+      : image_(image), h_(window_px), m_(corner_margin_px), w_(scratch) {}
+
+  // `lines` in (the windows' centres), refitted lines out; `first`/`count` give each edge's
+  // points in the scratch arrays (s, t). `fallback`: the levels for a profile whose local levels
+  // differ by less than 1 grey (nullptr: the pass fails instead).
+  bool run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
+           std::array<int, 4>& count) noexcept {
+    const std::array<Vec2, 4> c = corners_of(lines);
+    const double ends[4][2] = {
+        {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
+    std::array<LevelSums, 4> sub{}, fea{};
+    std::array<std::size_t, 4> n{};
+    std::array<bool, 4> inner{};
+    for (std::size_t e = 0; e < 4; ++e) {
+      if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
+      const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
+      const double lo_end = std::max(ends[e][0] + m_, -1.0);
+      const double hi_end = std::min(ends[e][1] - m_, limit + 1.0);
+      const int s_lo = std::max(static_cast<int>(std::ceil(lo_end)), 0);
+      const int s_hi = std::min(static_cast<int>(std::floor(hi_end)), limit);
+      inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
+      if (!inner[e]) general_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
+    }
+    for (std::size_t e = 0; e < 4; ++e) {
+      const std::size_t count_e = n[e];
+      if (count_e < 3) return false;
+      // An edge without its own samples (at the image border) borrows the perpendicular pair's.
+      const std::size_t other = kAlongX[e] ? 2 : 0;
+      const LevelSums* b = &sub[e];
+      const LevelSums* f = &fea[e];
+      if (b->n < 2) b = sub[other].n >= sub[other + 1].n ? &sub[other] : &sub[other + 1];
+      if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
+      LevelSums::Line b_line{0.0, 0.0, 0.0};
+      LevelSums::Line f_line{0.0, 0.0, 0.0};
+      if (b->n >= 1) {
+        b_line = b->line(b == &sub[e]);
+      } else if (fallback != nullptr) {
+        b_line.mean_v = fallback->substrate;
+      } else {
+        return false;
+      }
+      if (f->n >= 1) {
+        f_line = f->line(f == &fea[e]);
+      } else if (fallback != nullptr) {
+        f_line.mean_v = fallback->feature;
+      } else {
+        return false;
+      }
+      const std::size_t base = w_.stride * e;
+      double* s = w_.s + base;
+      double* t = w_.t + base;
+      // The level lines are linear in s: when their gap is wide and of one sign at both ends, no
+      // point falls back to the global levels.
+      const double gap_first = f_line.at(s[0]) - b_line.at(s[0]);
+      const double gap_last = f_line.at(s[count_e - 1]) - b_line.at(s[count_e - 1]);
+      const bool wide =
+          (gap_first >= 2.0 && gap_last >= 2.0) || (gap_first <= -2.0 && gap_last <= -2.0);
+      LineSums sums;
+      const LineSums* first_sums = nullptr;
+      if (wide && inner[e] && packed_[e]) {
+        sums = packed_positions(e, count_e, b_line, f_line);
+        first_sums = &sums;
+      } else if (!general_positions(e, count_e, b_line, f_line, fallback)) {
+        return false;
+      }
+      first[e] = static_cast<int>(base);
+      count[e] = static_cast<int>(count_e);
+      lines[e] = fit_edge_line({s, count_e}, {t, count_e}, {w_.inlier, count_e},
+                               {w_.residual, count_e}, {}, first_sums);
+      if (lines[e].inliers < 3) return false;
+    }
+    return true;
+  }
+
+ private:
+  // The per-profile path: window_sum() and the level pixels, each checked against the image.
+  void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
+                    std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
+    const bool along_x = kAlongX[e];
+    const bool after = kFeatureAfter[e];
+    const int away = after ? -1 : 1;  // towards the substrate along t
+    const std::size_t base = w_.stride * e;
+    double* s = w_.s + base;
+    double* t = w_.t + base;
+    double* half = w_.half + base;
+    double* sums = w_.sums + base;
+    double* outside = w_.outside + base;
+    n = 0;
+    for (int k = s_lo; k <= s_hi && n < w_.stride; k += step) {
+      const PixelLine pl = profile(image_, along_x, k);
+      const double t0 = line.at(k);
+      // Near the image border the window shrinks symmetrically: the blur tails it cuts off then
+      // cancel, where filling the missing pixels with the substrate level would not.
+      const double hk = std::min({h_, t0 + 0.5, pl.last + 0.5 - t0});
+      if (hk < 0.5) continue;
+      const WindowSum sum = window_sum(pl, t0 - hk, t0 + hk);
+      s[n] = k;
+      t[n] = t0;
+      half[n] = hk;
+      sums[n] = sum.inside;
+      outside[n] = sum.outside_length;
+      ++n;
+      // Levels from the two pixels just beyond the window on each side.
+      const int ub = floor_int(t0 + away * (h_ + 1.0) + 0.5);
+      const int uf = floor_int(t0 - away * (h_ + 1.0) + 0.5);
+      for (int j = 0; j < 2; ++j) {
+        if (pl.inside(ub + away * j)) sub.add(k, pl.origin[(ub + away * j) * pl.step]);
+        if (pl.inside(uf - away * j)) fea.add(k, pl.origin[(uf - away * j) * pl.step]);
+      }
+    }
+  }
+
+  // The edge points of an edge whose windows and level pixels all lie inside the image: the sums
+  // of general_edge() without its per-pixel checks. False if the edge does not qualify.
+  bool inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step, std::size_t& n,
+                  LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+    const bool along_x = kAlongX[e];
+    const double h = h_;
+    const std::size_t stride = w_.stride;
+    if (s_hi < s_lo) return false;
+    const int count = (s_hi - s_lo) / step + 1;
+    if (static_cast<std::size_t>(count) > stride || count > 32000) return false;
+    const double t_first = line.at(s_lo);
+    const double t_last = line.at(s_lo + (count - 1) * step);
+    const double t_min = std::min(t_first, t_last);
+    const double t_max = std::max(t_first, t_last);
+    const int extent = along_x ? image_.height() : image_.width();
+    // Pixels u0 - 2 .. u1 + 2 inside the image, with a margin against rounding at the ends.
+    if (!(t_min - h >= 1.5 + 1e-6) || !(t_max + h <= extent - 2.5 - 1e-6)) return false;
+    const std::size_t base = stride * e;
+    double* __restrict s = w_.s + base;
+    double* __restrict t = w_.t + base;
+    double* __restrict half = w_.half + base;
+    double* __restrict sums = w_.sums + base;
+    double* __restrict outside = w_.outside + base;
+    std::int32_t* __restrict whole = w_.grey;
+    std::int32_t* __restrict final = whole + stride;
+    std::int32_t* __restrict first = whole + 2 * stride;
+    std::int32_t* __restrict start = whole + 3 * stride;  // u0: the window's first pixel
+    std::int32_t* __restrict end = whole + 4 * stride;    // u1: its last
+    const double c0 = line.c0;
+    const double c1 = line.c1;
+    const double s_ref = line.s_ref;
+    // With 2h a whole number m of pixels, a window covers u0 .. u0 + m with weights w0, 1, ..,
+    // 1 - w0 (w0 = u0 + ½ + h - t): first - final, whole + final and w0 give its sum.
+    const int whole_m = static_cast<int>(2.0 * h);
+    bool packed = whole_m == 2.0 * h;
+    int i0 = 0;
+#if defined(__SSE2__)
+    {
+      // Two profiles at a time, with the scalar loop's operations in the same order.
+      const __m128d vc0 = _mm_set1_pd(c0), vc1 = _mm_set1_pd(c1), vref = _mm_set1_pd(s_ref);
+      const __m128d vh = _mm_set1_pd(h), vhalf = _mm_set1_pd(0.5);
+      const __m128d dk = _mm_set1_pd(2.0 * step);
+      const __m128i vm = _mm_set1_epi32(whole_m);
+      __m128d k = _mm_setr_pd(s_lo, s_lo + step);
+      __m128i same = _mm_set1_epi32(-1);
+      for (; i0 + 2 <= count; i0 += 2) {
+        const __m128d tk = _mm_add_pd(vc0, _mm_mul_pd(vc1, _mm_sub_pd(k, vref)));
+        _mm_storeu_pd(s + i0, k);
+        _mm_storeu_pd(t + i0, tk);
+        const __m128i u0 = _mm_cvttpd_epi32(_mm_add_pd(_mm_sub_pd(tk, vh), vhalf));
+        const __m128i u1 = _mm_cvttpd_epi32(_mm_add_pd(_mm_add_pd(tk, vh), vhalf));
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(start + i0), u0);
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(end + i0), u1);
+        same = _mm_and_si128(same, _mm_cmpeq_epi32(_mm_sub_epi32(u1, u0), vm));
+        k = _mm_add_pd(k, dk);
+      }
+      // Lanes 2, 3 of the comparisons are 0 == 0.
+      packed = packed && (_mm_movemask_epi8(same) & 0xff) == 0xff;
+    }
+#endif
+    for (int i = i0; i < count; ++i) {
+      const double k = s_lo + i * step;
+      const double tk = c0 + c1 * (k - s_ref);  // line.at(k)
+      s[i] = k;
+      t[i] = tk;
+      // floor_int() of positive values (checked above): truncation.
+      start[i] = static_cast<std::int32_t>(tk - h + 0.5);
+      end[i] = static_cast<std::int32_t>(tk + h + 0.5);
+      packed = packed && end[i] - start[i] == whole_m;
+    }
+    const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
+    const std::ptrdiff_t along = along_x ? step : step * image_.stride();
+    const std::uint8_t* origin = along_x ? image_.data() + s_lo : image_.row(s_lo);
+    std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+    if (along_x && step == 1) {
+      // A run of columns with the same window rows at a time, row by row.
+      for (int i = 0; i < count;) {
+        const int u0 = start[i];
+        const int u1 = end[i];
+        // The window ends are monotonic in k (the line is; rounding keeps the order), so equal
+        // ends at both extremes mean one run: the usual axis-aligned edge.
+        int j = i + 1;
+        if (start[count - 1] == u0 && end[count - 1] == u1) {
+          j = count;
+        } else {
+          while (j < count && start[j] == u0 && end[j] == u1) ++j;
+        }
+        columns(origin, across, i, j, u0, u1, first, whole, final, low_sum, low_moment, high_sum,
+                high_moment);
+        i = j;
+      }
+    } else {
+      // Profile by profile; the common window of four steps (5 pixels) written out.
+      for (int i = 0; i < count; ++i) {
+        const int u0 = start[i];
+        const int width = end[i] - u0;
+        const std::uint8_t* p = origin + i * along + u0 * across;
+        first[i] = p[0];
+        final[i] = p[width * across];
+        const std::int32_t low = p[-across] + p[-2 * across];
+        const std::int32_t high = p[(width + 1) * across] + p[(width + 2) * across];
+        int w = 0;
+        if (width == 4) {
+          w = p[across] + p[2 * across] + p[3 * across];
+        } else {
+          for (int u = 1; u < width; ++u) w += p[u * across];
+        }
+        whole[i] = w;
+        low_sum += low;
+        low_moment += static_cast<std::int64_t>(i) * low;
+        high_sum += high;
+        high_moment += static_cast<std::int64_t>(i) * high;
+      }
+    }
+    packed_[e] = packed;
+    if (packed) {
+      // outside: first - final; sums: whole + final; half: u0 + ½ + h.
+      int q = 0;
+#if defined(__SSE2__)
+      const __m128d bias = _mm_set1_pd(0.5 + h);
+      for (; q + 2 <= count; q += 2) {
+        const auto load = [q](const std::int32_t* p) {
+          return _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + q));
+        };
+        const __m128i fi = load(first), fo = load(final), wh = load(whole), st = load(start);
+        _mm_storeu_pd(outside + q, _mm_cvtepi32_pd(_mm_sub_epi32(fi, fo)));
+        _mm_storeu_pd(sums + q, _mm_cvtepi32_pd(_mm_add_epi32(wh, fo)));
+        _mm_storeu_pd(half + q, _mm_add_pd(_mm_cvtepi32_pd(st), bias));
+      }
+#endif
+      for (; q < count; ++q) {
+        outside[q] = first[q] - final[q];
+        sums[q] = whole[q] + final[q];
+        half[q] = start[q] + 0.5 + h;
+      }
+    } else {
+      for (int q = 0; q < count; ++q) {
+        const double lo = t[q] - h;
+        const double hi = t[q] + h;
+        // w0 > 0 always (u0 = floor(lo + ½)); w1 >= 0 but for rounding, where the general path
+        // skips the pixel: a zero weight adds nothing either.
+        const double w0 = start[q] + 0.5 - lo;
+        const double w1 = hi - (end[q] - 0.5);
+        const double w1_used = w1 > 0.0 ? w1 : 0.0;
+        double inside = w0 * first[q];
+        inside += whole[q];
+        inside += w1_used * final[q];
+        sums[q] = inside;
+        half[q] = h;
+        outside[q] = 0.0;
+      }
+    }
+    // Level sums: Σk and Σk² in closed form, k = s_lo + step·i; two level pixels per profile on
+    // each side.
+    const std::int64_t c = count;
+    const std::int64_t a = s_lo;
+    const std::int64_t d = step;
+    const std::int64_t sum_i = c * (c - 1) / 2;
+    const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+    const std::int64_t ks = c * a + d * sum_i;
+    const std::int64_t kss = c * a * a + 2 * a * d * sum_i + d * d * sum_ii;
+    const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + d * low_moment};
+    const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + d * high_moment};
+    // Feature on the +t side: the substrate lies before the window.
+    sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+    fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+    n = static_cast<std::size_t>(count);
+    return true;
+  }
+
+  // Columns i .. j - 1 of a top or bottom edge with window rows u0 .. u1: the window's first,
+  // inner and final pixels, and the level pairs' sums and moments Σ i·pair.
+  static void columns(const std::uint8_t* origin, std::ptrdiff_t across, int i, int j, int u0,
+                      int u1, std::int32_t* __restrict first, std::int32_t* __restrict whole,
+                      std::int32_t* __restrict final, std::int64_t& low_sum,
+                      std::int64_t& low_moment, std::int64_t& high_sum,
+                      std::int64_t& high_moment) noexcept {
+    const auto row = [&](int u) { return origin + u * across; };
+#if defined(__SSE2__)
+    if (u1 - u0 <= 129) {  // 16-bit lanes hold the inner sum
+      const __m128i zero = _mm_setzero_si128();
+      const __m128i ones = _mm_set1_epi16(1);
+      const __m128i eight = _mm_set1_epi16(8);
+      const auto load = [&](int u, int q) {
+        return _mm_loadu_si128(reinterpret_cast<const __m128i*>(row(u) + q));
+      };
+      const auto store32 = [](std::int32_t* p, __m128i lo16, __m128i hi16) {
+        const __m128i z = _mm_setzero_si128();
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm_unpacklo_epi16(lo16, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 4), _mm_unpackhi_epi16(lo16, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 8), _mm_unpacklo_epi16(hi16, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 12), _mm_unpackhi_epi16(hi16, z));
+      };
+      __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
+      int blocks = 0;
+      const auto flush = [&]() {
+        alignas(16) std::int32_t v[4][4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
+        for (int l = 0; l < 4; ++l) {
+          low_sum += v[0][l];
+          low_moment += v[1][l];
+          high_sum += v[2][l];
+          high_moment += v[3][l];
+        }
+        ls = lm = hs = hm = zero;
+        blocks = 0;
+      };
+      // Column indices in 16-bit lanes (count <= 32000, checked by the caller).
+      __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
+                                     _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
+      const __m128i sixteen = _mm_set1_epi16(16);
+      int q = i;
+      for (; q + 16 <= j; q += 16) {
+        const __m128i r0 = load(u0, q);
+        const __m128i r1 = load(u1, q);
+        __m128i w_lo = zero, w_hi = zero;
+        for (int u = u0 + 1; u < u1; ++u) {
+          const __m128i r = load(u, q);
+          w_lo = _mm_add_epi16(w_lo, _mm_unpacklo_epi8(r, zero));
+          w_hi = _mm_add_epi16(w_hi, _mm_unpackhi_epi8(r, zero));
+        }
+        const __m128i b1 = load(u0 - 1, q), b2 = load(u0 - 2, q);
+        const __m128i a1 = load(u1 + 1, q), a2 = load(u1 + 2, q);
+        const __m128i low_lo =
+            _mm_add_epi16(_mm_unpacklo_epi8(b1, zero), _mm_unpacklo_epi8(b2, zero));
+        const __m128i low_hi =
+            _mm_add_epi16(_mm_unpackhi_epi8(b1, zero), _mm_unpackhi_epi8(b2, zero));
+        const __m128i high_lo =
+            _mm_add_epi16(_mm_unpacklo_epi8(a1, zero), _mm_unpacklo_epi8(a2, zero));
+        const __m128i high_hi =
+            _mm_add_epi16(_mm_unpackhi_epi8(a1, zero), _mm_unpackhi_epi8(a2, zero));
+        store32(first + q, _mm_unpacklo_epi8(r0, zero), _mm_unpackhi_epi8(r0, zero));
+        store32(final + q, _mm_unpacklo_epi8(r1, zero), _mm_unpackhi_epi8(r1, zero));
+        store32(whole + q, w_lo, w_hi);
+        const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
+        ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
+        hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
+        lm = _mm_add_epi32(
+            lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
+        hm = _mm_add_epi32(
+            hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
+        idx_lo = _mm_add_epi16(idx_lo, sixteen);
+        // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
+        if (++blocks == 16) flush();
+      }
+      flush();
+      i = q;
+    }
+#endif
+    const std::uint8_t* r0 = row(u0);
+    const std::uint8_t* r1 = row(u1);
+    const std::uint8_t* b1 = row(u0 - 1);
+    const std::uint8_t* b2 = row(u0 - 2);
+    const std::uint8_t* a1 = row(u1 + 1);
+    const std::uint8_t* a2 = row(u1 + 2);
+    for (int q = i; q < j; ++q) {
+      first[q] = r0[q];
+      final[q] = r1[q];
+      std::int32_t w = 0;
+      for (int u = u0 + 1; u < u1; ++u) w += row(u)[q];
+      whole[q] = w;
+      const std::int32_t low = b1[q] + b2[q];
+      const std::int32_t high = a1[q] + a2[q];
+      low_sum += low;
+      low_moment += static_cast<std::int64_t>(q) * low;
+      high_sum += high;
+      high_moment += static_cast<std::int64_t>(q) * high;
+    }
+  }
+
+  // The positions of an inner edge with a whole-pixel window (g0, g1, bias), two at a time, and
+  // the sums of the fit's first least-squares pass relative to the first point.
+  LineSums packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
+                            const LevelSums::Line& f) noexcept {
+    using V2 = double __attribute__((vector_size(16)));
+    const std::size_t base = w_.stride * e;
+    const double* __restrict s = w_.s + base;
+    double* __restrict t = w_.t + base;
+    const double* __restrict bias = w_.half + base;
+    const double* __restrict g0 = w_.outside + base;
+    const double* __restrict g1 = w_.sums + base;
+    // t' = t + sign·(inside - h·(b + f)) / (f - b), inside = g1 + w0·g0, w0 = bias - t; the
+    // levels are linear in s.
+    const double sign = kFeatureAfter[e] ? -1.0 : 1.0;
+    const double h = h_;
+    // b + f = p0 + p1·s, sign·(f - b) = q0 + q1·s.
+    const double p1 = b.slope + f.slope;
+    const double p0 = b.mean_v + f.mean_v - b.slope * b.mean_s - f.slope * f.mean_s;
+    const double q1 = sign * (f.slope - b.slope);
+    const double q0 = sign * ((f.mean_v - f.slope * f.mean_s) - (b.mean_v - b.slope * b.mean_s));
+    const double s0 = s[0];
+    const double t0 = t[0];
+    const V2 hp0 = {h * p0, h * p0}, hp1 = {h * p1, h * p1};
+    const V2 vq0 = {q0, q0}, vq1 = {q1, q1};
+    const V2 vs0 = {s0, s0}, vt0 = {t0, t0};
+    V2 ds = {}, dss = {}, dt = {}, dst = {};
+    const auto load = [](const double* p) {
+      V2 v;
+      __builtin_memcpy(&v, p, sizeof v);
+      return v;
+    };
+    std::size_t i = 0;
+    for (; i + 2 <= n; i += 2) {
+      const V2 sv = load(s + i);
+      const V2 tv = load(t + i);
+      const V2 w0 = load(bias + i) - tv;
+      const V2 inside = load(g1 + i) + w0 * load(g0 + i);
+      const V2 num = inside - (hp0 + hp1 * sv);
+      const V2 den = vq0 + vq1 * sv;
+      const V2 tp = tv + num / den;
+      __builtin_memcpy(t + i, &tp, sizeof tp);
+      const V2 x = sv - vs0;
+      const V2 y = tp - vt0;
+      ds += x;
+      dss += x * x;
+      dt += y;
+      dst += x * y;
+    }
+    LineSums out{static_cast<double>(n),
+                 ds[0] + ds[1],
+                 dss[0] + dss[1],
+                 dt[0] + dt[1],
+                 dst[0] + dst[1],
+                 s0,
+                 t0};
+    for (; i < n; ++i) {
+      const double inside = g1[i] + (bias[i] - t[i]) * g0[i];
+      const double num = inside - (h * p0 + h * p1 * s[i]);
+      const double den = q0 + q1 * s[i];
+      t[i] = t[i] + num / den;
+      const double x = s[i] - s0;
+      const double y = t[i] - t0;
+      out.s += x;
+      out.ss += x * x;
+      out.t += y;
+      out.st += x * y;
+    }
+    return out;
+  }
+
+  // area_edge_position() for every point of an edge (sums, outside, half), with the fallback
+  // levels where the local ones are too close.
+  bool general_positions(std::size_t e, std::size_t n, const LevelSums::Line& b_line,
+                         const LevelSums::Line& f_line, const Levels* fallback) noexcept {
+    const std::size_t base = w_.stride * e;
+    const double* s = w_.s + base;
+    double* t = w_.t + base;
+    const double* sums = w_.sums + base;
+    const double* outside = w_.outside + base;
+    const double* half = w_.half + base;
+    for (std::size_t i = 0; i < n; ++i) {
+      double b = b_line.at(s[i]);
+      double f = f_line.at(s[i]);
+      if (std::abs(f - b) < 1.0) {
+        if (fallback == nullptr) return false;
+        b = fallback->substrate;
+        f = fallback->feature;
+      }
+      const WindowSum sum{sums[i], 0.0, outside[i]};
+      t[i] = area_edge_position(sum, t[i] - half[i], t[i] + half[i], b, f, kFeatureAfter[e]);
+    }
+    return true;
+  }
+
+  ConstGrayView image_;
+  double h_;
+  double m_;
+  Scratch w_;
+  // Per edge: inner_edge() left first - final, whole + final and u0 + ½ + h in outside, sums and
+  // half (else the window sum, zero and h).
+  std::array<bool, 4> packed_{};
+};
+
+}  // namespace kiloservo::detect::pass
