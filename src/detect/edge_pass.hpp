@@ -310,8 +310,27 @@ class EdgePass {
         i = j;
       }
     } else {
-      // Profile by profile; the common window of four steps (5 pixels) written out.
-      for (int i = 0; i < count; ++i) {
+      // Profile by profile; the common window of four steps (5 pixels) written out, with the
+      // offsets across the edge held in registers.
+      int i = 0;
+      if (packed && whole_m == 4) {
+        const std::ptrdiff_t o1 = across, o2 = 2 * across, o3 = 3 * across, o4 = 4 * across;
+        const std::ptrdiff_t o5 = 5 * across, o6 = 6 * across;
+        const std::uint8_t* q = origin;
+        for (; i < count; ++i, q += along) {
+          const std::uint8_t* p = q + start[i] * across;
+          first[i] = p[0];
+          final[i] = p[o4];
+          whole[i] = p[o1] + p[o2] + p[o3];
+          const std::int32_t low = p[-o1] + p[-o2];
+          const std::int32_t high = p[o5] + p[o6];
+          low_sum += low;
+          low_moment += static_cast<std::int64_t>(i) * low;
+          high_sum += high;
+          high_moment += static_cast<std::int64_t>(i) * high;
+        }
+      }
+      for (; i < count; ++i) {
         const int u0 = start[i];
         const int width = end[i] - u0;
         const std::uint8_t* p = origin + i * along + u0 * across;
