@@ -43,12 +43,14 @@ NormalSampler::Tables build_tables() {
     return x;
   };
   constexpr std::uint32_t bins = NormalSampler::kBins;
+  std::array<float, bins + 1> edge{};  // Φ⁻¹ at the bin edges
   for (std::uint32_t k = 1; k <= bins / 2; ++k) {
     const double x = inverse_cdf(static_cast<double>(k) / bins);
-    t.q[k] = static_cast<float>(x);
-    t.q[bins - k] = static_cast<float>(-x);
+    edge[k] = static_cast<float>(x);
+    edge[bins - k] = static_cast<float>(-x);
   }
-  for (std::uint32_t k = 1; k + 1 < bins; ++k) t.dq[k] = t.q[k + 1] - t.q[k];
+  for (std::uint32_t k = 1; k + 1 < bins; ++k) t.bins[k] = {edge[k], edge[k + 1] - edge[k]};
+  t.bins[0].q = edge[1];  // where the lower tail begins (-a; the upper one begins at a)
   return t;
 }
 }  // namespace
@@ -60,7 +62,7 @@ const NormalSampler::Tables& NormalSampler::tables() noexcept {
 
 float NormalSampler::tail(Xoshiro256pp& rng, bool negative) const noexcept {
   // The Gaussian beyond a = |q[1]|, by Marsaglia's exponential method.
-  const double a = t_->q[kBins - 1];
+  const double a = -t_->bins[0].q;
   double x = 0.0;
   double y = 0.0;
   do {
@@ -68,6 +70,61 @@ float NormalSampler::tail(Xoshiro256pp& rng, bool negative) const noexcept {
     y = -std::log1p(-rng.uniform());
   } while (y + y < x * x);
   return static_cast<float>(negative ? -(a + x) : a + x);
+}
+
+Xoshiro256ppx4::Xoshiro256ppx4(Xoshiro256pp& seeder) noexcept {
+  for (int lane = 0; lane < 4; ++lane) {
+    for (auto& word : s_) word[lane] = seeder();
+    s_[3][lane] |= 1U;  // never the all-zero state
+  }
+}
+
+void Xoshiro256ppx4::fill(std::uint32_t* out, std::size_t n) noexcept {
+  using U64x4 = std::uint64_t __attribute__((vector_size(32)));
+  U64x4 s0, s1, s2, s3;
+  __builtin_memcpy(&s0, s_[0], sizeof s0);
+  __builtin_memcpy(&s1, s_[1], sizeof s1);
+  __builtin_memcpy(&s2, s_[2], sizeof s2);
+  __builtin_memcpy(&s3, s_[3], sizeof s3);
+  for (std::size_t i = 0; i < n; i += 8) {
+    const U64x4 sum = s0 + s3;
+    const U64x4 result = ((sum << 23) | (sum >> 41)) + s0;
+    const U64x4 t = s1 << 17;
+    s2 ^= s0;
+    s3 ^= s1;
+    s1 ^= s2;
+    s0 ^= s3;
+    s2 ^= t;
+    s3 = (s3 << 45) | (s3 >> 19);
+    // The high words of the four lanes, then the low ones.
+    using U32x4 = std::uint32_t __attribute__((vector_size(16)));
+    const U32x4 high = __builtin_convertvector(result >> 32, U32x4);
+    const U32x4 low = __builtin_convertvector(result, U32x4);
+    if (n - i >= 8) {
+      __builtin_memcpy(out + i, &high, sizeof high);
+      __builtin_memcpy(out + i + 4, &low, sizeof low);
+      continue;
+    }
+    std::uint32_t words[8];
+    __builtin_memcpy(words, &high, sizeof high);
+    __builtin_memcpy(words + 4, &low, sizeof low);
+    for (std::size_t k = 0; k < n - i; ++k) out[i + k] = words[k];
+  }
+  __builtin_memcpy(s_[0], &s0, sizeof s0);
+  __builtin_memcpy(s_[1], &s1, sizeof s1);
+  __builtin_memcpy(s_[2], &s2, sizeof s2);
+  __builtin_memcpy(s_[3], &s3, sizeof s3);
+}
+
+void NormalSampler::fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {
+  Xoshiro256ppx4 lanes(rng);
+  constexpr std::size_t kBlock = 256;
+  std::uint32_t bits[kBlock];
+  for (std::size_t i = 0; i < n; i += kBlock) {
+    const std::size_t count = n - i < kBlock ? n - i : kBlock;
+    lanes.fill(bits, count);
+    for (std::size_t k = 0; k < count; ++k) out[i + k] = from_bits(rng, bits[k]);
+  }
 }
 
 double NormalSampler::edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept {

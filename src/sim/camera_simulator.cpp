@@ -16,6 +16,8 @@ using detail::kTailSigmas;
 
 // Motion below this (px over the exposure) is no motion.
 constexpr double kStillPx = 1e-9;
+// Coverage within this of 0 or 1 (float rounding of the profiles' tails) is a uniform pixel.
+constexpr float kUniformCoverage = 1e-7F;
 // The most Gauss–Legendre nodes over one exposure.
 constexpr int kMaxTimeNodes = 32;
 
@@ -46,9 +48,17 @@ CameraSimulator::CameraSimulator(const SceneConfig& scene, const calib::Telecent
   const auto& cam = scene.camera;
   separable_ = cam.rotation_deg == 0.0 && cam.skew_deg == 0.0 && cam.k1 == 0.0;
   coverage_.assign(pixels, 0.0F);
-  profile_x_.assign(static_cast<std::size_t>(w), 0.0F);
-  profile_y_.assign(static_cast<std::size_t>(h), 0.0F);
-  noise_.assign(static_cast<std::size_t>(w), 0.0F);
+  bits_.assign(static_cast<std::size_t>(w), 0U);
+  // The levels of uniform pixels, with the general path's noise: read noise and shot noise.
+  const auto level = [&scene](double grey) {
+    const double shot = scene.sensor.electrons_per_grey > 0.0
+                            ? std::max(grey, 0.0) / scene.sensor.electrons_per_grey
+                            : 0.0;
+    const double read = scene.sensor.read_noise_grey;
+    return detail::LevelSampler(grey, std::sqrt(read * read + shot));
+  };
+  background_level_ = level(scene.pattern.background_grey);
+  feature_level_ = level(scene.pattern.feature_grey);
 
   // The product-space box (relative to the stage) that the image border encloses.
   view_min_um_ = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
@@ -69,6 +79,12 @@ CameraSimulator::CameraSimulator(const SceneConfig& scene, const calib::Telecent
   const double nx = std::floor((view_max_um_.x - view_min_um_.x) / p.pitch_x_um) + 2.0;
   const double ny = std::floor((view_max_um_.y - view_min_um_.y) / p.pitch_y_um) + 2.0;
   truth_.resize(static_cast<std::size_t>(nx * ny));
+  // A frame's profiles: one per column and row of features that can touch the image (twice
+  // over, for jittered patterns; diagonal motion's per-node profiles mostly miss).
+  profiles_x_ =
+      detail::ProfileCache(2 * static_cast<std::size_t>(nx + 3.0), static_cast<std::size_t>(w));
+  profiles_y_ =
+      detail::ProfileCache(2 * static_cast<std::size_t>(ny + 3.0), static_cast<std::size_t>(h));
 
   if (scene.optics.vignetting > 0.0) {
     shading_.resize(pixels);
@@ -108,6 +124,8 @@ RenderStatus CameraSimulator::render(Vec2 stage_um, Vec2 velocity_um_s, std::uin
 
 void CameraSimulator::render_optical(Vec2 stage_um, Vec2 velocity_um_s) noexcept {
   std::fill(coverage_.begin(), coverage_.end(), 0.0F);
+  profiles_x_.clear();
+  profiles_y_.clear();
   truth_count_ = 0;
   const auto& p = scene_.pattern;
   const Vec2 motion_um = scene_.camera.exposure_s * velocity_um_s;
@@ -156,29 +174,17 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
       std::min(h - 1, ceil_int(centre_px.y + half.y + reach + 0.5 * std::abs(motion_px.y)));
   if (x0 > x1 || y0 > y1) return;
 
-  // 1-D coverage of [centre - half, centre + half] along one axis, moving by `m` over the exposure.
-  auto profile = [sigma](std::vector<float>& out, int from, int to, double centre, double hw,
+  // 1-D coverage of [centre - half, centre + half] along one axis, moving by `m` over the
+  // exposure: from the frame's cache, computed on a miss.
+  auto profile = [sigma](detail::ProfileCache& cache, int from, int to, double centre, double hw,
                          double m) {
-    // Pixels whose whole support lies inside the feature, beyond the Gaussian's tail from both
-    // edges over the whole exposure, are covered exactly: only the two edge bands need the
-    // closed form.
-    const double settle = kTailSigmas * sigma + 0.5 * std::abs(m) + 0.5;
-    const double inner_lo = centre - hw + settle;
-    const double inner_hi = centre + hw - settle;
-    for (int u = from; u <= to; ++u) {
-      const double ud = static_cast<double>(u);
-      out[static_cast<std::size_t>(u)] =
-          (ud >= inner_lo && ud <= inner_hi)
-              ? 1.0F
-              : static_cast<float>(
-                    detail::moving_step_pixel(ud, centre - hw, -0.5 * m, 0.5 * m, sigma) -
-                    detail::moving_step_pixel(ud, centre + hw, -0.5 * m, 0.5 * m, sigma));
-    }
+    const detail::ProfileCache::Slot slot = cache.find({centre, hw, m, from, to});
+    if (slot.fresh) detail::interval_profile(slot.values, from, to, centre, hw, m, sigma);
+    return static_cast<const float*>(slot.values);
   };
-  auto accumulate = [&](double weight) {
-    const float* px = profile_x_.data();
+  auto accumulate = [&](const float* px, const float* py, double weight) {
     for (int y = y0; y <= y1; ++y) {
-      const auto wy = static_cast<float>(weight * profile_y_[static_cast<std::size_t>(y)]);
+      const auto wy = static_cast<float>(weight * py[y]);
       if (wy == 0.0F) continue;
       float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
       for (int x = x0; x <= x1; ++x) row[x] += wy * px[x];
@@ -186,18 +192,16 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
   };
   if (std::abs(motion_px.x) < kStillPx || std::abs(motion_px.y) < kStillPx) {
     // Still, or moving along one axis: both profiles in closed form.
-    profile(profile_x_, x0, x1, centre_px.x, half.x, motion_px.x);
-    profile(profile_y_, y0, y1, centre_px.y, half.y, motion_px.y);
-    accumulate(1.0);
+    accumulate(profile(profiles_x_, x0, x1, centre_px.x, half.x, motion_px.x),
+               profile(profiles_y_, y0, y1, centre_px.y, half.y, motion_px.y), 1.0);
     return;
   }
   // Diagonal motion: the exposure by Gauss–Legendre quadrature, each node in closed form.
   const detail::QuadratureRule& rule = time_rule(norm(motion_px));
   for (std::size_t n = 0; n < rule.nodes.size(); ++n) {
     const Vec2 at = centre_px + rule.nodes[n] * motion_px;
-    profile(profile_x_, x0, x1, at.x, half.x, 0.0);
-    profile(profile_y_, y0, y1, at.y, half.y, 0.0);
-    accumulate(rule.weights[n]);
+    accumulate(profile(profiles_x_, x0, x1, at.x, half.x, 0.0),
+               profile(profiles_y_, y0, y1, at.y, half.y, 0.0), rule.weights[n]);
   }
 }
 
@@ -324,43 +328,41 @@ RenderStatus CameraSimulator::digitise(std::uint64_t frame_index, GrayView out) 
   const auto& sensor = scene_.sensor;
   const auto background = static_cast<float>(p.background_grey);
   const auto contrast = static_cast<float>(p.feature_grey - p.background_grey);
-  const double read_sigma = sensor.read_noise_grey;
-  const double read2 = read_sigma * read_sigma;
-  const double shot_gain = sensor.electrons_per_grey > 0.0 ? 1.0 / sensor.electrons_per_grey : 0.0;
+  const auto read_f = static_cast<float>(sensor.read_noise_grey);
+  const float read2_f = read_f * read_f;
+  const auto shot_f =
+      static_cast<float>(sensor.electrons_per_grey > 0.0 ? 1.0 / sensor.electrons_per_grey : 0.0);
+  const bool shaded = !shading_.empty();
   Xoshiro256pp rng(sensor.seed, frame_index);
+  Xoshiro256ppx4 lanes(rng);
   const NormalSampler normal;
   const int w = width();
+  std::uint32_t* bits = bits_.data();
   for (int y = 0; y < height(); ++y) {
     const std::size_t offset = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
     const float* cov = coverage_.data() + offset;
-    const float* shade = shading_.empty() ? nullptr : shading_.data() + offset;
+    const float* shade = shaded ? shading_.data() + offset : nullptr;
     std::uint8_t* dst = out.row(y);
-    // Two passes per row: the random numbers (a serial dependency chain), then the arithmetic,
-    // which the compiler vectorises.
-    float* noise = noise_.data();
-    if (read_sigma > 0.0 || shot_gain > 0.0) {
-      normal.fill(rng, noise, static_cast<std::size_t>(w));
-    } else {
-      std::fill(noise, noise + w, 0.0F);
-    }
-    const auto read_f = static_cast<float>(read_sigma);
-    const auto read2_f = static_cast<float>(read2);
-    const auto shot_f = static_cast<float>(shot_gain);
-    // Round half up and clamp to [0, 255] (converting a non-negative float truncates).
-    auto quantise = [](float v) {
-      return static_cast<std::uint8_t>(std::clamp(v + 0.5F, 0.0F, 255.0F));
-    };
-    if (shade == nullptr && shot_gain == 0.0) {  // the common case, kept branch-free to vectorise
-      for (int x = 0; x < w; ++x)
-        dst[x] = quantise(background + contrast * cov[x] + read_f * noise[x]);
-      continue;
-    }
+    lanes.fill(bits, static_cast<std::size_t>(w));
     for (int x = 0; x < w; ++x) {
-      float grey = background + contrast * cov[x];
-      if (shade != nullptr) grey *= shade[x];
+      const float c = cov[x];
+      const std::uint32_t u = bits[x];
+      // The substrate and the features' interiors: their exact discrete law (level_sampler.hpp).
+      if (!shaded && c <= kUniformCoverage) {
+        dst[x] = background_level_(u);
+        continue;
+      }
+      if (!shaded && c >= 1.0F - kUniformCoverage) {
+        dst[x] = feature_level_(u);
+        continue;
+      }
+      float grey = background + contrast * c;
+      if (shaded) grey *= shade[x];
       const float sigma =
-          shot_gain > 0.0 ? std::sqrt(read2_f + std::max(grey, 0.0F) * shot_f) : read_f;
-      dst[x] = quantise(grey + sigma * noise[x]);
+          shot_f > 0.0F ? std::sqrt(read2_f + std::max(grey, 0.0F) * shot_f) : read_f;
+      // Round half up and clamp to [0, 255] (converting a non-negative float truncates).
+      const float v = grey + sigma * normal.from_bits(rng, u) + 0.5F;
+      dst[x] = static_cast<std::uint8_t>(std::min(std::max(v, 0.0F), 255.0F));
     }
   }
   return RenderStatus::ok;

@@ -86,5 +86,27 @@ TEST(Random, UniformIsInTheHalfOpenUnitInterval) {
   EXPECT_NEAR(sum / 100000, 0.5, 0.003);
 }
 
+TEST(Xoshiro256ppx4, IsSeededDeterministicallyAndFillsAnyLength) {
+  Xoshiro256pp a(7, 3);
+  Xoshiro256pp b(7, 3);
+  Xoshiro256ppx4 lanes_a(a);
+  Xoshiro256ppx4 lanes_b(b);
+  std::vector<std::uint32_t> x(619), y(619);
+  lanes_a.fill(x.data(), x.size());
+  lanes_b.fill(y.data(), 13);  // a partial step discards its other words
+  lanes_b.fill(y.data() + 13, 3);
+  EXPECT_EQ(x[0], y[0]);
+  EXPECT_EQ(x[12], y[12]);
+  EXPECT_NE(x[13], y[13]);  // words 13..15 of the second step vs 0..2 of the third (2^-32)
+  // Uniform bits: every bit set about half the time.
+  std::vector<std::uint32_t> many(1 << 20);
+  lanes_a.fill(many.data(), many.size());
+  for (int bit = 0; bit < 32; ++bit) {
+    double ones = 0;
+    for (std::uint32_t w : many) ones += (w >> bit) & 1U;
+    EXPECT_NEAR(ones / static_cast<double>(many.size()), 0.5, 0.003) << "bit " << bit;
+  }
+}
+
 }  // namespace
 }  // namespace kiloservo

@@ -61,6 +61,19 @@ class Xoshiro256pp {
   std::array<std::uint64_t, 4> s_{};
 };
 
+// Four xoshiro256++ lanes stepped together (GCC/Clang vector extensions: two SSE2 registers on
+// x86-64, NEON on AArch64, scalar elsewhere), seeded from one Xoshiro256pp: 32-bit words in bulk,
+// eight per step, with no serial dependency from one word to the next.
+class Xoshiro256ppx4 {
+ public:
+  explicit Xoshiro256ppx4(Xoshiro256pp& seeder) noexcept;
+  // n words; a final partial step's unused words are discarded.
+  void fill(std::uint32_t* out, std::size_t n) noexcept;
+
+ private:
+  std::uint64_t s_[4][4]{};  // [word][lane]
+};
+
 // Standard normal deviates. operator() uses the ziggurat method (exact). fill() is for bulk
 // noise (a camera frame's pixels): inverse-CDF sampling on 4096 equal-probability bins, two
 // deviates per 64-bit draw — each bin's probability is exact, the density inside a bin is taken
@@ -75,8 +88,11 @@ class NormalSampler {
     std::array<std::uint32_t, 128> k_int{};  // the same, as an integer for the fast test
     std::array<double, 128> w{};             // layer width, × 2^-31
     std::array<double, 128> f{};             // density at the layer's edge
-    std::array<float, kBins + 1> q{};        // inverse CDF at bin edges: q[k] = Φ⁻¹(k / kBins)
-    std::array<float, kBins> dq{};           // q[k + 1] - q[k]
+    struct Bin {
+      float q;   // inverse CDF at the bin's lower edge: Φ⁻¹(k / kBins)
+      float dq;  // to the upper edge: q[k + 1] - q[k]
+    };
+    std::array<Bin, kBins> bins{};  // one load per deviate
   };
 
   NormalSampler() noexcept : t_(&tables()) {}
@@ -87,14 +103,18 @@ class NormalSampler {
     return draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), layer);
   }
 
-  void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {
-    std::size_t i = 0;
-    for (; i + 1 < n; i += 2) {
-      const std::uint64_t bits = rng();
-      out[i] = quantile(rng, static_cast<std::uint32_t>(bits >> 32));
-      out[i + 1] = quantile(rng, static_cast<std::uint32_t>(bits));
-    }
-    if (i < n) out[i] = quantile(rng, static_cast<std::uint32_t>(rng() >> 32));
+  // n deviates. The bits come from a Xoshiro256ppx4 seeded from `rng`; `rng` itself draws the
+  // seeds and the rare tails.
+  void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept;
+
+  // The deviate of 32 uniform bits (fill()'s mapping): the top 12 choose the bin, the other 20
+  // the place inside it; the two outer bins draw their exact tail from `rng`.
+  float from_bits(Xoshiro256pp& rng, std::uint32_t u) const noexcept {
+    const std::uint32_t bin = u >> (32 - kBinBits);
+    const float inside =
+        static_cast<float>(u & ((1U << (32 - kBinBits)) - 1U)) * 0x1.0p-20F + 0x1.0p-21F;
+    if (bin - 1U < kBins - 2U) return t_->bins[bin].q + t_->bins[bin].dq * inside;
+    return tail(rng, bin == 0);
   }
 
  private:
@@ -102,14 +122,6 @@ class NormalSampler {
     const auto magnitude = static_cast<std::uint32_t>(hz < 0 ? -static_cast<std::int64_t>(hz) : hz);
     if (magnitude < t_->k_int[layer]) return static_cast<double>(hz) * t_->w[layer];
     return edge(rng, hz, layer);
-  }
-  // 32 random bits: the top 12 choose the bin, the other 20 the place inside it.
-  float quantile(Xoshiro256pp& rng, std::uint32_t u) const noexcept {
-    const std::uint32_t bin = u >> (32 - kBinBits);
-    const float inside =
-        static_cast<float>(u & ((1U << (32 - kBinBits)) - 1U)) * 0x1.0p-20F + 0x1.0p-21F;
-    if (bin - 1U < kBins - 2U) return t_->q[bin] + t_->dq[bin] * inside;
-    return tail(rng, bin == 0);
   }
   static const Tables& tables() noexcept;
   double edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept;

@@ -20,7 +20,9 @@
 // each edge; what that misses is the PSF's skew from the distortion's curvature, an edge shift
 // of order 3·k1·r·σ²/R² (≈ 4e-4 px at k1 = 0.02; tests/sim measures it), and the cross term
 // near the corners. Noise: Gaussian read noise, and shot noise as a Gaussian of variance
-// signal/gain, drawn by NormalSampler::fill (4096 equal-probability bins, exact tails).
+// signal/gain, then rounding to 8 bits. Pixels of the substrate or a feature's interior (coverage
+// 0 or 1, no vignetting) draw their grey level from its exact discrete law (LevelSampler); the
+// others take a deviate from NormalSampler::from_bits (4096 equal-probability bins, exact tails).
 //
 // Truth: a feature is complete when its outline over the whole exposure lies inside the image
 // ([-½, W - ½] × [-½, H - ½] in DESIGN.md's pixel convention); its centre is the image of the
@@ -38,6 +40,8 @@
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/sim/detail/gauss_legendre.hpp"
+#include "kiloservo/sim/detail/level_sampler.hpp"
+#include "kiloservo/sim/detail/profile_cache.hpp"
 #include "kiloservo/sim/product_pattern.hpp"
 #include "kiloservo/sim/scene_config.hpp"
 
@@ -94,11 +98,13 @@ class CameraSimulator {
   bool separable_ = true;  // axis-aligned lattice, no distortion: closed form per pixel
   Vec2 view_min_um_;       // product-space box that can touch the image, relative to the stage
   Vec2 view_max_um_;
-  std::vector<float> coverage_;   // W × H
-  std::vector<float> shading_;    // W × H vignetting factors (empty when there is none)
-  std::vector<float> profile_x_;  // separable path: coverage of each column, then of each row
-  std::vector<float> profile_y_;
-  std::vector<float> noise_;  // one row of standard normal deviates
+  std::vector<float> coverage_;            // W × H
+  std::vector<float> shading_;             // W × H vignetting factors (empty when there is none)
+  detail::ProfileCache profiles_x_{1, 0};  // separable path: the frame's column profiles
+  detail::ProfileCache profiles_y_{1, 0};  // and its row profiles
+  std::vector<std::uint32_t> bits_;        // one row of random words, one per pixel
+  detail::LevelSampler background_level_;  // the substrate's grey level, noise included
+  detail::LevelSampler feature_level_;     // a feature interior's
   std::vector<FeatureTruth> truth_;
   std::size_t truth_count_ = 0;
   detail::QuadratureRule pixel_rule_;               // over a pixel's side, for the general path

@@ -56,4 +56,45 @@ inline double moving_step_pixel(double u, double a, double s0, double s1, double
   return (g2(hi - s0, sigma) - g2(hi - s1, sigma) - g2(lo - s0, sigma) + g2(lo - s1, sigma)) / d;
 }
 
+// The coverage of the interval [centre - half, centre + half], moving by `motion` over the
+// exposure (centred on mid-exposure), for pixels u = from .. to, written to out[u]: the
+// difference of the two edges' moving_step_pixel(), with each pixel boundary's antiderivative
+// evaluated once and shared by the two pixels it separates (half the erfc/exp calls). Pixels
+// whose support lies inside the feature beyond the blur tail and the travel are exactly 1.
+inline void interval_profile(float* out, int from, int to, double centre, double half,
+                             double motion, double sigma) noexcept {
+  const double settle = kTailSigmas * sigma + 0.5 * std::abs(motion) + 0.5;
+  const double inner_lo = centre - half + settle;
+  const double inner_hi = centre + half - settle;
+  const double a = centre - half;  // the rising edge
+  const double b = centre + half;  // the falling edge
+  const double s0 = -0.5 * motion;
+  const double s1 = 0.5 * motion;
+  const bool moving = std::abs(s1 - s0) >= 1e-4;
+  const double mid = 0.5 * (s0 + s1);
+  // At boundary x: the antiderivative of the pixel-integrated profile (moving: over the travel,
+  // not yet divided by it), rising edge minus falling edge.
+  const auto boundary = [&](double x) noexcept {
+    if (!moving) return g1(x - a - mid, sigma) - g1(x - b - mid, sigma);
+    return (g2(x - a - s0, sigma) - g2(x - a - s1, sigma)) -
+           (g2(x - b - s0, sigma) - g2(x - b - s1, sigma));
+  };
+  const double scale = moving ? 1.0 / (s1 - s0) : 1.0;
+  bool have_left = false;
+  double left = 0.0;
+  for (int u = from; u <= to; ++u) {
+    const double ud = static_cast<double>(u);
+    if (ud >= inner_lo && ud <= inner_hi) {
+      out[u] = 1.0F;
+      have_left = false;
+      continue;
+    }
+    if (!have_left) left = boundary(ud - 0.5);
+    const double right = boundary(ud + 0.5);
+    out[u] = static_cast<float>((right - left) * scale);
+    left = right;
+    have_left = true;
+  }
+}
+
 }  // namespace kiloservo::sim::detail
