@@ -79,13 +79,18 @@ Xoshiro256ppx4::Xoshiro256ppx4(Xoshiro256pp& seeder) noexcept {
   }
 }
 
-void Xoshiro256ppx4::fill(std::uint32_t* out, std::size_t n) noexcept {
+namespace {
+
+// The lanes' steps, written once; built twice (portable, and AVX2 on x86-64, where the four lanes
+// fit one register). Both give the same words.
+__attribute__((always_inline)) inline void fill_lanes(std::uint64_t (&s)[4][4], std::uint32_t* out,
+                                                      std::size_t n) noexcept {
   using U64x4 = std::uint64_t __attribute__((vector_size(32)));
   U64x4 s0, s1, s2, s3;
-  __builtin_memcpy(&s0, s_[0], sizeof s0);
-  __builtin_memcpy(&s1, s_[1], sizeof s1);
-  __builtin_memcpy(&s2, s_[2], sizeof s2);
-  __builtin_memcpy(&s3, s_[3], sizeof s3);
+  __builtin_memcpy(&s0, s[0], sizeof s0);
+  __builtin_memcpy(&s1, s[1], sizeof s1);
+  __builtin_memcpy(&s2, s[2], sizeof s2);
+  __builtin_memcpy(&s3, s[3], sizeof s3);
   for (std::size_t i = 0; i < n; i += 8) {
     const U64x4 sum = s0 + s3;
     const U64x4 result = ((sum << 23) | (sum >> 41)) + s0;
@@ -110,10 +115,33 @@ void Xoshiro256ppx4::fill(std::uint32_t* out, std::size_t n) noexcept {
     __builtin_memcpy(words + 4, &low, sizeof low);
     for (std::size_t k = 0; k < n - i; ++k) out[i + k] = words[k];
   }
-  __builtin_memcpy(s_[0], &s0, sizeof s0);
-  __builtin_memcpy(s_[1], &s1, sizeof s1);
-  __builtin_memcpy(s_[2], &s2, sizeof s2);
-  __builtin_memcpy(s_[3], &s3, sizeof s3);
+  __builtin_memcpy(s[0], &s0, sizeof s0);
+  __builtin_memcpy(s[1], &s1, sizeof s1);
+  __builtin_memcpy(s[2], &s2, sizeof s2);
+  __builtin_memcpy(s[3], &s3, sizeof s3);
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target("avx2"))) void fill_lanes_avx2(std::uint64_t (&s)[4][4], std::uint32_t* out,
+                                                     std::size_t n) noexcept {
+  fill_lanes(s, out, n);
+}
+bool avx2() noexcept {
+  static const bool available = __builtin_cpu_supports("avx2") != 0;
+  return available;
+}
+#endif
+
+}  // namespace
+
+void Xoshiro256ppx4::fill(std::uint32_t* out, std::size_t n) noexcept {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (avx2()) {
+    fill_lanes_avx2(s_, out, n);
+    return;
+  }
+#endif
+  fill_lanes(s_, out, n);
 }
 
 void NormalSampler::fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {

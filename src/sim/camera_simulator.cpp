@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "kiloservo/core/random.hpp"
+#include "kiloservo/sim/detail/digitise_row.hpp"
 #include "kiloservo/sim/detail/edge_profile.hpp"
 
 namespace kiloservo::sim {
@@ -16,8 +17,6 @@ using detail::kTailSigmas;
 
 // Motion below this (px over the exposure) is no motion.
 constexpr double kStillPx = 1e-9;
-// Coverage within this of 0 or 1 (float rounding of the profiles' tails) is a uniform pixel.
-constexpr float kUniformCoverage = 1e-7F;
 // The most Gauss–Legendre nodes over one exposure.
 constexpr int kMaxTimeNodes = 32;
 
@@ -326,44 +325,26 @@ RenderStatus CameraSimulator::digitise(std::uint64_t frame_index, GrayView out) 
   if (out.width() != width() || out.height() != height()) return RenderStatus::wrong_output_size;
   const auto& p = scene_.pattern;
   const auto& sensor = scene_.sensor;
-  const auto background = static_cast<float>(p.background_grey);
-  const auto contrast = static_cast<float>(p.feature_grey - p.background_grey);
-  const auto read_f = static_cast<float>(sensor.read_noise_grey);
-  const float read2_f = read_f * read_f;
-  const auto shot_f =
+  const NormalSampler normal;
+  detail::DigitiseRow row;
+  row.background = static_cast<float>(p.background_grey);
+  row.contrast = static_cast<float>(p.feature_grey - p.background_grey);
+  row.read = static_cast<float>(sensor.read_noise_grey);
+  row.read2 = row.read * row.read;
+  row.shot =
       static_cast<float>(sensor.electrons_per_grey > 0.0 ? 1.0 / sensor.electrons_per_grey : 0.0);
-  const bool shaded = !shading_.empty();
+  row.substrate = &background_level_;
+  row.interior = &feature_level_;
+  row.normal = &normal;
   Xoshiro256pp rng(sensor.seed, frame_index);
   Xoshiro256ppx4 lanes(rng);
-  const NormalSampler normal;
   const int w = width();
-  std::uint32_t* bits = bits_.data();
   for (int y = 0; y < height(); ++y) {
     const std::size_t offset = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-    const float* cov = coverage_.data() + offset;
-    const float* shade = shaded ? shading_.data() + offset : nullptr;
-    std::uint8_t* dst = out.row(y);
-    lanes.fill(bits, static_cast<std::size_t>(w));
-    for (int x = 0; x < w; ++x) {
-      const float c = cov[x];
-      const std::uint32_t u = bits[x];
-      // The substrate and the features' interiors: their exact discrete law (level_sampler.hpp).
-      if (!shaded && c <= kUniformCoverage) {
-        dst[x] = background_level_(u);
-        continue;
-      }
-      if (!shaded && c >= 1.0F - kUniformCoverage) {
-        dst[x] = feature_level_(u);
-        continue;
-      }
-      float grey = background + contrast * c;
-      if (shaded) grey *= shade[x];
-      const float sigma =
-          shot_f > 0.0F ? std::sqrt(read2_f + std::max(grey, 0.0F) * shot_f) : read_f;
-      // Round half up and clamp to [0, 255] (converting a non-negative float truncates).
-      const float v = grey + sigma * normal.from_bits(rng, u) + 0.5F;
-      dst[x] = static_cast<std::uint8_t>(std::min(std::max(v, 0.0F), 255.0F));
-    }
+    lanes.fill(bits_.data(), static_cast<std::size_t>(w));
+    detail::digitise_row(row, coverage_.data() + offset,
+                         shading_.empty() ? nullptr : shading_.data() + offset, bits_.data(), w,
+                         rng, out.row(y));
   }
   return RenderStatus::ok;
 }

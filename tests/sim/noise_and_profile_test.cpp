@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "kiloservo/core/random.hpp"
+#include "kiloservo/sim/detail/digitise_row.hpp"
 #include "kiloservo/sim/detail/edge_profile.hpp"
 #include "kiloservo/sim/detail/level_sampler.hpp"
 #include "kiloservo/sim/detail/profile_cache.hpp"
@@ -74,6 +75,48 @@ TEST(LevelSampler, WithoutNoiseItIsTheRoundedLevel) {
     const auto expected = static_cast<int>(rounded < 0 ? 0 : (rounded > 255 ? 255 : rounded));
     for (std::uint32_t u : {0U, 1U, 0x7fffffffU, 0xfff00000U, 0xffffffffU}) {
       EXPECT_EQ(sampler(u), expected) << "mean " << mean;
+    }
+  }
+}
+
+TEST(DigitiseRow, TheAvx2BuildGivesThePortableBytesAndDrawsTheSameTails) {
+  if (!avx2_available()) GTEST_SKIP() << "this CPU has no AVX2";
+  const NormalSampler normal;
+  for (const bool shaded : {false, true}) {
+    for (const double electrons_per_grey : {0.0, 4.0}) {
+      for (const double read : {0.0, 2.0, 40.0}) {
+        const double shot = electrons_per_grey > 0.0 ? 1.0 / electrons_per_grey : 0.0;
+        const LevelSampler substrate(40.0, std::sqrt(read * read + 40.0 * shot));
+        const LevelSampler interior(200.0, std::sqrt(read * read + 200.0 * shot));
+        DigitiseRow p;
+        p.background = 40.0F;
+        p.contrast = 160.0F;
+        p.read = static_cast<float>(read);
+        p.read2 = p.read * p.read;
+        p.shot = static_cast<float>(shot);
+        p.substrate = &substrate;
+        p.interior = &interior;
+        p.normal = &normal;
+        constexpr int kWidth = 4099;  // not a multiple of 8
+        Xoshiro256pp make(5);
+        std::vector<float> cov(kWidth), shade(kWidth);
+        std::vector<std::uint32_t> bits(kWidth);
+        for (std::size_t x = 0; x < kWidth; ++x) {
+          const auto r = make() >> 11;
+          cov[x] = r % 3 == 0 ? 0.0F : (r % 3 == 1 ? 1.0F : static_cast<float>(make.uniform()));
+          shade[x] = static_cast<float>(make.uniform(0.7, 1.0));
+          // Every 50th word in an outer bin: the tails are drawn from the generator.
+          bits[x] = x % 50 == 0 ? static_cast<std::uint32_t>(make() >> 52)
+                                : static_cast<std::uint32_t>(make() >> 32);
+        }
+        Xoshiro256pp rng_a(11), rng_b(11);
+        std::vector<std::uint8_t> a(kWidth), b(kWidth);
+        const float* s = shaded ? shade.data() : nullptr;
+        digitise_row_portable(p, cov.data(), s, bits.data(), kWidth, rng_a, a.data());
+        digitise_row_avx2(p, cov.data(), s, bits.data(), kWidth, rng_b, b.data());
+        EXPECT_EQ(a, b) << "shaded " << shaded << " read " << read << " shot " << shot;
+        EXPECT_EQ(rng_a(), rng_b());
+      }
     }
   }
 }

@@ -107,6 +107,9 @@ class NormalSampler {
   // seeds and the rare tails.
   void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept;
 
+  // fill()'s table, for vector code: bin k covers [Φ⁻¹(k/kBins), Φ⁻¹((k+1)/kBins)).
+  [[nodiscard]] const Tables::Bin* bins() const noexcept { return t_->bins.data(); }
+
   // The deviate of 32 uniform bits (fill()'s mapping): the top 12 choose the bin, the other 20
   // the place inside it; the two outer bins draw their exact tail from `rng`.
   float from_bits(Xoshiro256pp& rng, std::uint32_t u) const noexcept {

@@ -47,6 +47,15 @@ class LevelSampler {
     }
   }
 
+  static constexpr int kCellBits = 20;
+  static constexpr std::uint32_t kCells = 1U << (32 - kCellBits);
+  static constexpr std::uint16_t kStraddles = 0x100;
+
+  // The cell table, for vector code: cells()[u >> kCellBits] is the level (low byte), with
+  // kStraddles set when operator() must resolve it. One padding entry follows the last cell,
+  // so a 32-bit gather at any cell stays inside the table.
+  [[nodiscard]] const std::uint16_t* cells() const noexcept { return cell_.data(); }
+
   std::uint8_t operator()(std::uint32_t u) const noexcept {
     const std::uint16_t cell = cell_[u >> kCellBits];
     int k = cell & 0xFF;
@@ -55,10 +64,6 @@ class LevelSampler {
   }
 
  private:
-  static constexpr int kCellBits = 20;
-  static constexpr std::uint32_t kCells = 1U << (32 - kCellBits);
-  static constexpr std::uint16_t kStraddles = 0x100;
-
   // The least k >= from with u < threshold[k] (threshold[255] = 2³² ends every scan).
   [[nodiscard]] int level(std::uint64_t u, int from) const noexcept {
     int k = from;
@@ -66,8 +71,8 @@ class LevelSampler {
     return k;
   }
 
-  std::array<std::uint64_t, 256> threshold_{};  // 2³²·P(out ≤ k)
-  std::array<std::uint16_t, kCells> cell_{};    // level, | kStraddles when the cell holds two
+  std::array<std::uint64_t, 256> threshold_{};    // 2³²·P(out ≤ k)
+  std::array<std::uint16_t, kCells + 1> cell_{};  // level, | kStraddles when the cell holds two
 };
 
 }  // namespace kiloservo::sim::detail
