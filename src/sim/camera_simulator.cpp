@@ -27,6 +27,12 @@ std::array<Vec2, 8> outline(Vec2 half) {
 }
 
 int floor_int(double v) { return static_cast<int>(std::floor(v)); }
+
+// row[i] += w·profile[i]: a feature's separable coverage into one image row (a profile never
+// overlaps the image).
+void add_scaled(float* __restrict row, const float* __restrict profile, float w, int n) noexcept {
+  for (int i = 0; i < n; ++i) row[i] += w * profile[i];
+}
 int ceil_int(double v) { return static_cast<int>(std::ceil(v)); }
 
 }  // namespace
@@ -185,8 +191,8 @@ void CameraSimulator::add_separable_feature(Vec2 centre_px, Vec2 motion_px) noex
     for (int y = y0; y <= y1; ++y) {
       const auto wy = static_cast<float>(weight * py[y]);
       if (wy == 0.0F) continue;
-      float* row = coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-      for (int x = x0; x <= x1; ++x) row[x] += wy * px[x];
+      add_scaled(coverage_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + x0,
+                 px + x0, wy, x1 - x0 + 1);
     }
   };
   if (std::abs(motion_px.x) < kStillPx || std::abs(motion_px.y) < kStillPx) {
