@@ -88,7 +88,7 @@ struct Levels {
   double feature;
 };
 
-// Scratch for one pass: `stride` entries per edge in each of the double arrays, `5 * stride`
+// Scratch for one pass: `stride` entries per edge in each of the double arrays, `13 * stride`
 // integers, `stride` residuals and inlier flags.
 struct Scratch {
   double* s;
@@ -100,6 +100,8 @@ struct Scratch {
   double* residual;
   std::uint8_t* inlier;
   std::size_t stride;
+  float* d = nullptr;           // 4 · stride: the fast path's positions relative to the windows
+  float* residual_f = nullptr;  // stride
 };
 
 class EdgePass {
@@ -111,14 +113,17 @@ class EdgePass {
   // `lines` in (the windows' centres), refitted lines out; `first`/`count` give each edge's
   // points in the scratch arrays (s, t). `fallback`: the levels for a profile whose local levels
   // differ by less than 1 grey (nullptr: the pass fails instead).
+  // `keep_points`: leave every edge's points (s, t) in the scratch (else only the lines count).
   bool run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
-           std::array<int, 4>& count) noexcept {
+           std::array<int, 4>& count, bool keep_points = true) noexcept {
     const std::array<Vec2, 4> c = corners_of(lines);
     const double ends[4][2] = {
         {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
     std::array<LevelSums, 4> sub{}, fea{};
     std::array<std::size_t, 4> n{};
     std::array<bool, 4> inner{};
+    std::array<bool, 4> fast{};
+    std::array<int, 4> lo{}, hi{};
     for (std::size_t e = 0; e < 4; ++e) {
       if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
       const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
@@ -126,6 +131,13 @@ class EdgePass {
       const double hi_end = std::min(ends[e][1] - m_, limit + 1.0);
       const int s_lo = std::max(static_cast<int>(std::ceil(lo_end)), 0);
       const int s_hi = std::min(static_cast<int>(std::floor(hi_end)), limit);
+      lo[e] = s_lo;
+      hi[e] = s_hi;
+      fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);
+      if (fast[e]) {
+        n[e] = static_cast<std::size_t>(s_hi - s_lo + 1);
+        continue;
+      }
       inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
       if (!inner[e]) general_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
     }
@@ -159,10 +171,26 @@ class EdgePass {
       double* t = w_.t + base;
       // The level lines are linear in s: when their gap is wide and of one sign at both ends, no
       // point falls back to the global levels.
-      const double gap_first = f_line.at(s[0]) - b_line.at(s[0]);
-      const double gap_last = f_line.at(s[count_e - 1]) - b_line.at(s[count_e - 1]);
+      const double s_first = fast[e] ? lo[e] : s[0];
+      const double s_last = fast[e] ? hi[e] : s[count_e - 1];
+      const double gap_first = f_line.at(s_first) - b_line.at(s_first);
+      const double gap_last = f_line.at(s_last) - b_line.at(s_last);
       const bool wide =
           (gap_first >= 2.0 && gap_last >= 2.0) || (gap_first <= -2.0 && gap_last <= -2.0);
+      first[e] = static_cast<int>(base);
+      count[e] = static_cast<int>(count_e);
+      if (fast[e]) {
+        if (wide) {
+          if (!fast_edge(e, lines[e], lo[e], count_e, b_line, f_line, keep_points)) return false;
+          continue;
+        }
+        // Levels too close somewhere: the per-profile sums after all.
+        std::size_t again = 0;
+        LevelSums b_again, f_again;
+        inner[e] = inner_edge(e, lines[e], lo[e], hi[e], step, again, b_again, f_again);
+        if (!inner[e]) general_edge(e, lines[e], lo[e], hi[e], step, again, b_again, f_again);
+        if (again != count_e) return false;
+      }
       LineSums sums;
       const LineSums* first_sums = nullptr;
       if (wide && inner[e] && packed_[e]) {
@@ -171,8 +199,6 @@ class EdgePass {
       } else if (!general_positions(e, count_e, b_line, f_line, fallback)) {
         return false;
       }
-      first[e] = static_cast<int>(base);
-      count[e] = static_cast<int>(count_e);
       lines[e] = fit_edge_line({s, count_e}, {t, count_e}, {w_.inlier, count_e},
                                {w_.residual, count_e}, {}, first_sums);
       if (lines[e].inliers < 3) return false;
@@ -181,6 +207,403 @@ class EdgePass {
   }
 
  private:
+  // The fast path: a top or bottom edge, every column, windows of a whole number m of pixels and
+  // every window and level pixel inside the image. Its window runs (columns with the same rows)
+  // are found by bisection on the monotonic window start; its level pairs are summed 16 columns
+  // at a time; then each column's position relative to its window centre, d = t' - t, comes
+  // from 16-bit pixel sums in 4-lane floats (|d| is a few px: float keeps it to ~1e-6 px), and
+  // the robust line is fitted to d (robust_fit(), the rules of fit_edge_line()) and added to the
+  // window line.
+  [[nodiscard]] int window_start(const EdgeLine& line, int k) const noexcept {
+    const double tk = line.c0 + line.c1 * (static_cast<double>(k) - line.s_ref);
+    return static_cast<int>(tk - h_ + 0.5);  // as inner_edge(): positive, so truncation
+  }
+  [[nodiscard]] int window_end(const EdgeLine& line, int k) const noexcept {
+    const double tk = line.c0 + line.c1 * (static_cast<double>(k) - line.s_ref);
+    return static_cast<int>(tk + h_ + 0.5);
+  }
+
+  // Splits the columns into window runs: runs_[r] = {first index, u0}, r < run_count; false if a
+  // window does not span exactly m pixels.
+  bool find_runs(std::size_t e, const EdgeLine& line, int s_lo, int count, int m,
+                 int& run_count) noexcept {
+    std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+    run_count = 0;
+    for (int i = 0; i < count;) {
+      const int u0 = window_start(line, s_lo + i);
+      if (window_end(line, s_lo + i) - u0 != m) return false;
+      int j = count - 1;
+      if (window_start(line, s_lo + j) != u0 || window_end(line, s_lo + j) != u0 + m) {
+        // Bisection: columns i .. lo_j have this run's window, hi_j does not.
+        int lo_j = i, hi_j = j;
+        while (hi_j - lo_j > 1) {
+          const int mid = lo_j + (hi_j - lo_j) / 2;
+          if (window_start(line, s_lo + mid) == u0 && window_end(line, s_lo + mid) == u0 + m) {
+            lo_j = mid;
+          } else {
+            hi_j = mid;
+          }
+        }
+        j = lo_j;
+      }
+      runs[2 * run_count] = i;
+      runs[2 * run_count + 1] = u0;
+      ++run_count;
+      i = j + 1;
+    }
+    return true;
+  }
+
+  bool fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
+                   LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+#if defined(__SSE2__)
+    if (w_.d == nullptr || !kAlongX[e] || step != 1 || s_hi < s_lo) return false;
+    const int m = static_cast<int>(2.0 * h_);
+    if (m != 2.0 * h_ || m < 2 || m > 16) return false;
+    const int count = s_hi - s_lo + 1;
+    if (count > 32000 || static_cast<std::size_t>(count) > w_.stride) return false;
+    const double t_first = line.at(s_lo);
+    const double t_last = line.at(s_hi);
+    const double t_min = std::min(t_first, t_last);
+    const double t_max = std::max(t_first, t_last);
+    if (!(t_min - h_ >= 1.5 + 1e-6) || !(t_max + h_ <= image_.height() - 2.5 - 1e-6)) return false;
+    int run_count = 0;
+    if (!find_runs(e, line, s_lo, count, m, run_count)) return false;
+    run_count_[e] = run_count;
+    const std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+    const std::uint8_t* origin = image_.data() + s_lo;
+    const std::ptrdiff_t across = image_.stride();
+    std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i ones = _mm_set1_epi16(1);
+    const __m128i eight = _mm_set1_epi16(8);
+    const __m128i sixteen = _mm_set1_epi16(16);
+    for (int r = 0; r < run_count; ++r) {
+      const int i = runs[2 * r];
+      const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
+      const int u0 = runs[2 * r + 1];
+      const std::uint8_t* b1 = origin + (u0 - 1) * across;
+      const std::uint8_t* b2 = origin + (u0 - 2) * across;
+      const std::uint8_t* a1 = origin + (u0 + m + 1) * across;
+      const std::uint8_t* a2 = origin + (u0 + m + 2) * across;
+      __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
+      __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
+                                     _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
+      int q = i;
+      int blocks = 0;
+      const auto flush = [&]() {
+        alignas(16) std::int32_t v[4][4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
+        _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
+        for (int l = 0; l < 4; ++l) {
+          low_sum += v[0][l];
+          low_moment += v[1][l];
+          high_sum += v[2][l];
+          high_moment += v[3][l];
+        }
+        ls = lm = hs = hm = zero;
+        blocks = 0;
+      };
+      const auto load = [](const std::uint8_t* p) {
+        return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+      };
+      for (; q + 16 <= j; q += 16) {
+        const __m128i x1 = load(b1 + q), x2 = load(b2 + q);
+        const __m128i y1 = load(a1 + q), y2 = load(a2 + q);
+        const __m128i low_lo =
+            _mm_add_epi16(_mm_unpacklo_epi8(x1, zero), _mm_unpacklo_epi8(x2, zero));
+        const __m128i low_hi =
+            _mm_add_epi16(_mm_unpackhi_epi8(x1, zero), _mm_unpackhi_epi8(x2, zero));
+        const __m128i high_lo =
+            _mm_add_epi16(_mm_unpacklo_epi8(y1, zero), _mm_unpacklo_epi8(y2, zero));
+        const __m128i high_hi =
+            _mm_add_epi16(_mm_unpackhi_epi8(y1, zero), _mm_unpackhi_epi8(y2, zero));
+        const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
+        ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
+        hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
+        lm = _mm_add_epi32(
+            lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
+        hm = _mm_add_epi32(
+            hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
+        idx_lo = _mm_add_epi16(idx_lo, sixteen);
+        // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
+        if (++blocks == 16) flush();
+      }
+      flush();
+      for (; q < j; ++q) {
+        const std::int32_t low = b1[q] + b2[q];
+        const std::int32_t high = a1[q] + a2[q];
+        low_sum += low;
+        low_moment += static_cast<std::int64_t>(q) * low;
+        high_sum += high;
+        high_moment += static_cast<std::int64_t>(q) * high;
+      }
+    }
+    const std::int64_t c = count;
+    const std::int64_t a = s_lo;
+    const std::int64_t sum_i = c * (c - 1) / 2;
+    const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+    const std::int64_t ks = c * a + sum_i;
+    const std::int64_t kss = c * a * a + 2 * a * sum_i + sum_ii;
+    const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + low_moment};
+    const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + high_moment};
+    sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+    fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+    return true;
+#else
+    (void)e, (void)line, (void)s_lo, (void)s_hi, (void)step, (void)sub_sums, (void)fea_sums;
+    return false;
+#endif
+  }
+
+  // Positions d of a fast edge and its robust line; the new line into `line`.
+  bool fast_edge(std::size_t e, EdgeLine& line, int s_lo, std::size_t n, const LevelSums::Line& b,
+                 const LevelSums::Line& f, bool keep_points) noexcept {
+#if defined(__SSE2__)
+    const int m = static_cast<int>(2.0 * h_);
+    const int count = static_cast<int>(n);
+    const std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+    const int run_count = run_count_[e];
+    float* __restrict d = w_.d + w_.stride * e;
+    const std::uint8_t* origin = image_.data() + s_lo;
+    const std::ptrdiff_t across = image_.stride();
+    const double sign = kFeatureAfter[e] ? -1.0 : 1.0;
+    // d = (g1 + w0·g0 - h·(b + f)) / (sign·(f - b)), with g0 = first - final pixel, g1 = the
+    // pixels after the first, w0 = u0 + ½ + h - t; b + f and f - b linear in the index j.
+    const double k0 = s_lo;
+    const float p_first = static_cast<float>(h_ * (b.at(k0) + f.at(k0)));
+    const float p_slope = static_cast<float>(h_ * (b.slope + f.slope));
+    const float q_first = static_cast<float>(sign * (f.at(k0) - b.at(k0)));
+    const float q_slope = static_cast<float>(sign * (f.slope - b.slope));
+    const float c1 = static_cast<float>(line.c1);
+    const __m128 vpf = _mm_set1_ps(p_first), vps = _mm_set1_ps(p_slope);
+    const __m128 vqf = _mm_set1_ps(q_first), vqs = _mm_set1_ps(q_slope);
+    const __m128 vc1 = _mm_set1_ps(c1);
+    const __m128 step4 = _mm_set1_ps(4.0F);
+    const __m128i zero = _mm_setzero_si128();
+    __m128 sd = _mm_setzero_ps(), sjd = _mm_setzero_ps();
+    double sum_d = 0.0, sum_jd = 0.0;
+    for (int r = 0; r < run_count; ++r) {
+      const int i = runs[2 * r];
+      const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
+      const int u0 = runs[2 * r + 1];
+      const float w_first =
+          static_cast<float>(u0 + 0.5 + h_ - (line.c0 + line.c1 * (k0 + i - line.s_ref)));
+      const __m128 vwf = _mm_set1_ps(w_first);
+      const std::uint8_t* r0 = origin + u0 * across;
+      const std::uint8_t* rm = origin + (u0 + m) * across;
+      int q = i;
+      for (; q + 16 <= j; q += 16) {
+        const auto load = [q](const std::uint8_t* p) {
+          return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + q));
+        };
+        const __m128i x0 = load(r0), xm = load(rm);
+        __m128i g1_lo = _mm_unpacklo_epi8(xm, zero), g1_hi = _mm_unpackhi_epi8(xm, zero);
+        const __m128i g0_lo = _mm_sub_epi16(_mm_unpacklo_epi8(x0, zero), g1_lo);
+        const __m128i g0_hi = _mm_sub_epi16(_mm_unpackhi_epi8(x0, zero), g1_hi);
+        for (int u = 1; u < m; ++u) {
+          const __m128i x = load(r0 + u * across);
+          g1_lo = _mm_add_epi16(g1_lo, _mm_unpacklo_epi8(x, zero));
+          g1_hi = _mm_add_epi16(g1_hi, _mm_unpackhi_epi8(x, zero));
+        }
+        const __m128i g0s[4] = {_mm_srai_epi32(_mm_unpacklo_epi16(g0_lo, g0_lo), 16),
+                                _mm_srai_epi32(_mm_unpackhi_epi16(g0_lo, g0_lo), 16),
+                                _mm_srai_epi32(_mm_unpacklo_epi16(g0_hi, g0_hi), 16),
+                                _mm_srai_epi32(_mm_unpackhi_epi16(g0_hi, g0_hi), 16)};
+        const __m128i g1s[4] = {_mm_unpacklo_epi16(g1_lo, zero), _mm_unpackhi_epi16(g1_lo, zero),
+                                _mm_unpacklo_epi16(g1_hi, zero), _mm_unpackhi_epi16(g1_hi, zero)};
+        __m128 jg = _mm_add_ps(_mm_set1_ps(static_cast<float>(q)), _mm_setr_ps(0, 1, 2, 3));
+        __m128 jr = _mm_add_ps(_mm_set1_ps(static_cast<float>(q - i)), _mm_setr_ps(0, 1, 2, 3));
+        for (int v = 0; v < 4; ++v) {
+          const __m128 w0 = _mm_sub_ps(vwf, _mm_mul_ps(vc1, jr));
+          const __m128 inside =
+              _mm_add_ps(_mm_cvtepi32_ps(g1s[v]), _mm_mul_ps(w0, _mm_cvtepi32_ps(g0s[v])));
+          const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
+          const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
+          const __m128 dv = _mm_div_ps(num, den);
+          _mm_storeu_ps(d + q + 4 * v, dv);
+          sd = _mm_add_ps(sd, dv);
+          sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
+          jg = _mm_add_ps(jg, step4);
+          jr = _mm_add_ps(jr, step4);
+        }
+      }
+      for (; q < j; ++q) {
+        const int first_px = r0[q];
+        const int final_px = rm[q];
+        int inner = 0;
+        for (int u = 1; u < m; ++u) inner += r0[u * across + q];
+        const float jf = static_cast<float>(q);
+        const float w0 = w_first - c1 * static_cast<float>(q - i);
+        const float inside =
+            static_cast<float>(inner + final_px) + w0 * static_cast<float>(first_px - final_px);
+        const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+        d[q] = dq;
+        sum_d += dq;
+        sum_jd += static_cast<double>(jf) * dq;
+      }
+    }
+    alignas(16) float lanes_d[4], lanes_jd[4];
+    _mm_store_ps(lanes_d, sd);
+    _mm_store_ps(lanes_jd, sjd);
+    for (int l = 0; l < 4; ++l) {
+      sum_d += lanes_d[l];
+      sum_jd += lanes_jd[l];
+    }
+    const EdgeLine fit = robust_fit(d, n, sum_d, sum_jd);
+    if (fit.inliers < 3) return false;
+    // t' = window line + d: the sum of the two lines.
+    EdgeLine out = fit;
+    out.s_ref = k0 + fit.s_ref;
+    out.c1 = line.c1 + fit.c1;
+    out.c0 = line.at(out.s_ref) + fit.c0;
+    if (keep_points) {
+      double* s = w_.s + w_.stride * e;
+      double* t = w_.t + w_.stride * e;
+      std::size_t i = 0;
+      const __m128d lc0 = _mm_set1_pd(line.c0), lc1 = _mm_set1_pd(line.c1);
+      const __m128d vref = _mm_set1_pd(line.s_ref), two = _mm_set1_pd(2.0);
+      __m128d kv = _mm_setr_pd(k0, k0 + 1.0);
+      for (; i + 2 <= n; i += 2) {
+        const __m128 dv =
+            _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(d + i)));
+        _mm_storeu_pd(s + i, kv);
+        _mm_storeu_pd(t + i, _mm_add_pd(_mm_add_pd(lc0, _mm_mul_pd(lc1, _mm_sub_pd(kv, vref))),
+                                        _mm_cvtps_pd(dv)));
+        kv = _mm_add_pd(kv, two);
+      }
+      for (; i < n; ++i) {
+        const double k = k0 + static_cast<double>(i);
+        s[i] = k;
+        t[i] = line.c0 + line.c1 * (k - line.s_ref) + d[i];
+      }
+    }
+    line = out;
+    return true;
+#else
+    (void)e, (void)line, (void)s_lo, (void)n, (void)b, (void)f, (void)keep_points;
+    return false;
+#endif
+  }
+
+  // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,
+  // then twice the gate max(k·1.4826·MAD, tolerance) and a refit, stopping when nothing changes.
+  EdgeLine robust_fit(const float* d, std::size_t n, double sum_d, double sum_jd) noexcept {
+    const EdgeFitOptions options;
+    EdgeLine line;
+    line.points = static_cast<int>(n);
+    std::uint8_t* inlier = w_.inlier;
+    float* res = w_.residual_f;
+    std::fill(inlier, inlier + n, std::uint8_t{1});
+    if (n < 2) return line;
+    const double dn = static_cast<double>(n);
+    const double sj = dn * (dn - 1.0) / 2.0;
+    const double sjj = (dn - 1.0) * dn * (2.0 * dn - 1.0) / 6.0;
+    const auto solve = [&line](double w, double s1, double s2, double t1, double st) {
+      if (w < 2.0) return false;
+      const double ms = s1 / w;
+      const double mt = t1 / w;
+      const double sss = s2 - s1 * ms;
+      const double sst = st - s1 * mt;
+      line.s_ref = ms;
+      line.c0 = mt;
+      line.c1 = sss > 0.0 ? sst / sss : 0.0;
+      line.inliers = static_cast<int>(w);
+      return true;
+    };
+    solve(dn, sj, sjj, sum_d, sum_jd);
+    const auto residual_at = [&line](std::size_t j, float dj) {
+      return static_cast<double>(dj) - line.at(static_cast<double>(j));
+    };
+    const double k = options.reject_sigmas * 1.4826;
+    bool all = true;
+    double all_sum_sq = 0.0;
+    for (int pass = 0; pass < 2; ++pass) {
+      std::size_t count = 0;
+      if (all) {
+        // |r| in floats, 4 at a time; the largest and Σr².
+        const float a = static_cast<float>(line.c0 - line.c1 * line.s_ref);
+        const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(static_cast<float>(line.c1));
+        const __m128 magnitude = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 jv = _mm_setr_ps(0, 1, 2, 3);
+        __m128 largest4 = _mm_setzero_ps(), sq4 = _mm_setzero_ps();
+        std::size_t i = 0;
+        for (; i + 4 <= n; i += 4) {
+          const __m128 r = _mm_sub_ps(_mm_loadu_ps(d + i), _mm_add_ps(va, _mm_mul_ps(vb, jv)));
+          const __m128 mag = _mm_and_ps(r, magnitude);
+          _mm_storeu_ps(res + i, mag);
+          largest4 = _mm_max_ps(largest4, mag);
+          sq4 = _mm_add_ps(sq4, _mm_mul_ps(r, r));
+          jv = _mm_add_ps(jv, _mm_set1_ps(4.0F));
+        }
+        alignas(16) float l4[4], q4[4];
+        _mm_store_ps(l4, largest4);
+        _mm_store_ps(q4, sq4);
+        float largest = std::max(std::max(l4[0], l4[1]), std::max(l4[2], l4[3]));
+        all_sum_sq = static_cast<double>(q4[0]) + q4[1] + q4[2] + q4[3];
+        for (; i < n; ++i) {
+          const float r = d[i] - (a + static_cast<float>(line.c1) * static_cast<float>(i));
+          res[i] = std::abs(r);
+          largest = std::max(largest, res[i]);
+          all_sum_sq += static_cast<double>(r) * r;
+        }
+        count = n;
+        if (largest <= options.min_tolerance_px) break;
+        // As fit_edge_line(): every point stays when at most half have k·r below the largest.
+        const __m128 vk = _mm_set1_ps(static_cast<float>(k));
+        const __m128 vl = _mm_set1_ps(largest);
+        __m128i below4 = _mm_setzero_si128();
+        std::size_t j = 0;
+        for (; j + 4 <= n; j += 4) {
+          below4 = _mm_sub_epi32(
+              below4, _mm_castps_si128(_mm_cmplt_ps(_mm_mul_ps(vk, _mm_loadu_ps(res + j)), vl)));
+        }
+        alignas(16) std::int32_t b4[4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(b4), below4);
+        std::size_t below = static_cast<std::size_t>(b4[0] + b4[1] + b4[2] + b4[3]);
+        for (; j < n; ++j) below += static_cast<float>(k) * res[j] < largest ? 1u : 0u;
+        if (below <= n / 2) break;
+      } else {
+        for (std::size_t i = 0; i < n; ++i) {
+          res[count] = static_cast<float>(std::abs(residual_at(i, d[i])));
+          count += inlier[i];
+        }
+      }
+      float* middle = res + count / 2;
+      std::nth_element(res, middle, res + count);
+      const double gate = std::max(k * static_cast<double>(*middle), options.min_tolerance_px);
+      bool changed = false;
+      double w = 0, s1 = 0, s2 = 0, t1 = 0, st = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::uint8_t keep = std::abs(residual_at(i, d[i])) <= gate ? 1 : 0;
+        changed = changed || keep != inlier[i];
+        inlier[i] = keep;
+        const double x = static_cast<double>(i) * keep;
+        w += keep;
+        s1 += x;
+        s2 += x * static_cast<double>(i);
+        t1 += keep * static_cast<double>(d[i]);
+        st += x * static_cast<double>(d[i]);
+      }
+      if (!changed) break;
+      all = false;
+      if (!solve(w, s1, s2, t1, st)) return line;
+    }
+    if (all) {
+      line.rms_px = line.inliers > 2 ? std::sqrt(all_sum_sq / (line.inliers - 2)) : 0.0;
+      return line;
+    }
+    double total = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double r = residual_at(i, d[i]);
+      total += inlier[i] ? r * r : 0.0;
+    }
+    line.rms_px = line.inliers > 2 ? std::sqrt(total / (line.inliers - 2)) : 0.0;
+    return line;
+  }
+
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
                     std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
@@ -611,6 +1034,7 @@ class EdgePass {
   // Per edge: inner_edge() left first - final, whole + final and u0 + ½ + h in outside, sums and
   // half (else the window sum, zero and h).
   std::array<bool, 4> packed_{};
+  std::array<int, 4> run_count_{};  // the fast path's window runs per edge
 };
 
 }  // namespace kiloservo::detect::pass

@@ -60,7 +60,9 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
   for (auto* v : {&s_, &t_, &sums_, &outside_, &substrate_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
-  grey_.resize(7 * n);
+  grey_.resize(13 * n);
+  d_.resize(4 * n);
+  residual_f_.resize(n);
 }
 
 namespace {
@@ -129,8 +131,8 @@ class EdgeFitter {
   }
 
   // One refinement: area edge points along the straight length of each edge, robust lines.
-  bool refine(FeatureFit& fit, int step) noexcept {
-    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count);
+  bool refine(FeatureFit& fit, int step, bool keep_points) noexcept {
+    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, keep_points);
   }
 
   static std::array<Vec2, 4> corners_of(const FeatureFit& fit) noexcept {
@@ -241,9 +243,10 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
   const bool bright = polarity == Polarity::bright;
   const pass::Levels global{bright ? ws.otsu_.mean_below : ws.otsu_.mean_above,
                             bright ? ws.otsu_.mean_above : ws.otsu_.mean_below};
-  const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),       ws.substrate_.data(),
-                              ws.sums_.data(),    ws.outside_.data(), ws.grey_.data(),
-                              ws.scratch_.data(), ws.inlier_.data(),  ws.s_.size() / 4};
+  const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),         ws.substrate_.data(),
+                              ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
+                              ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
+                              ws.d_.data(),       ws.residual_f_.data()};
   EdgeFitter fitter(image, config, global, bright, scratch);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
@@ -271,7 +274,8 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
     } else {
       FeatureFit fit;
       // A sparse pass re-centres the windows on the edges; the dense pass measures them.
-      if (!fitter.coarse(box, fit) || !fitter.refine(fit, 3) || !fitter.refine(fit, 1)) {
+      if (!fitter.coarse(box, fit) || !fitter.refine(fit, 3, false) ||
+          !fitter.refine(fit, 1, true)) {
         ++ws.failed_fits_;
         continue;
       }

@@ -63,7 +63,9 @@ TrackingWorkspace::TrackingWorkspace(const TrackingConfig& config, int max_width
   for (auto* v : {&s_, &t_, &half_, &sums_, &outside_}) v->resize(4 * n);
   scratch_.resize(n);
   inlier_.resize(n);
-  grey_.resize(5 * n);
+  grey_.resize(13 * n);
+  d_.resize(4 * n);
+  residual_f_.resize(n);
 }
 
 struct TrackingAccess {
@@ -73,13 +75,14 @@ struct TrackingAccess {
   // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out.
   static bool refit(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
                     EdgeLine* lines, int step) noexcept {
-    const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),       ws.half_.data(),
-                                ws.sums_.data(),    ws.outside_.data(), ws.grey_.data(),
-                                ws.scratch_.data(), ws.inlier_.data(),  ws.s_.size() / 4};
+    const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),         ws.half_.data(),
+                                ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
+                                ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
+                                ws.d_.data(),       ws.residual_f_.data()};
     pass::EdgePass edge_pass(image, config.detector.edge_window_px,
                              config.detector.corner_margin_px, scratch);
     std::array<int, 4> first{}, count{};
-    return edge_pass.run(lines, step, nullptr, first, count);
+    return edge_pass.run(lines, step, nullptr, first, count, /*keep_points=*/false);
   }
 
   static Feature feature_of(const EdgeLine* lines) noexcept {

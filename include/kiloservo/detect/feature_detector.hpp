@@ -115,7 +115,8 @@ class DetectorWorkspace {
   std::vector<double> s_, t_, sums_, outside_, scratch_;
   std::vector<double> substrate_;
   std::vector<std::uint8_t> inlier_;
-  std::vector<std::int32_t> grey_;  // per-profile grey sums and window ends of one edge
+  std::vector<std::int32_t> grey_;     // per-profile grey sums and window ends, window runs
+  std::vector<float> d_, residual_f_;  // the fast path's positions (per edge) and residuals
   int rejected_incomplete_ = 0;
   int rejected_size_ = 0;
   int failed_fits_ = 0;

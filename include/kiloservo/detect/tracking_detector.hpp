@@ -104,6 +104,7 @@ class TrackingWorkspace {
   std::vector<double> s_, t_, half_, sums_, outside_, scratch_;
   std::vector<std::uint8_t> inlier_;
   std::vector<std::int32_t> grey_;
+  std::vector<float> d_, residual_f_;
   DetectStatus detect_status_ = DetectStatus::ok;
   FallbackReason reason_ = FallbackReason::none;
   std::uint64_t full_detections_ = 0;
