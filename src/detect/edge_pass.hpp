@@ -135,7 +135,8 @@ class EdgePass {
       hi[e] = s_hi;
       fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);
       if (fast[e]) {
-        n[e] = static_cast<std::size_t>(s_hi - s_lo + 1);
+        n[e] = static_cast<std::size_t>((s_hi - s_lo) / step + 1);
+        hi[e] = s_lo + (static_cast<int>(n[e]) - 1) * step;  // the last profile
         continue;
       }
       inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
@@ -181,14 +182,18 @@ class EdgePass {
       count[e] = static_cast<int>(count_e);
       if (fast[e]) {
         if (wide) {
-          if (!fast_edge(e, lines[e], lo[e], count_e, b_line, f_line, keep_points)) return false;
+          if (!fast_edge(e, lines[e], lo[e], step, count_e, b_line, f_line, keep_points)) {
+            return false;
+          }
           continue;
         }
         // Levels too close somewhere: the per-profile sums after all.
         std::size_t again = 0;
         LevelSums b_again, f_again;
-        inner[e] = inner_edge(e, lines[e], lo[e], hi[e], step, again, b_again, f_again);
-        if (!inner[e]) general_edge(e, lines[e], lo[e], hi[e], step, again, b_again, f_again);
+        const int s_hi = std::min(lo[e] + (static_cast<int>(w_.stride) - 1) * step,
+                                  hi[e]);  // hi[e] is the last profile: the same profiles
+        inner[e] = inner_edge(e, lines[e], lo[e], s_hi, step, again, b_again, f_again);
+        if (!inner[e]) general_edge(e, lines[e], lo[e], s_hi, step, again, b_again, f_again);
         if (again != count_e) return false;
       }
       LineSums sums;
@@ -257,16 +262,19 @@ class EdgePass {
   bool fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
                    LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
 #if defined(__SSE2__)
-    if (w_.d == nullptr || !kAlongX[e] || step != 1 || s_hi < s_lo) return false;
+    if (w_.d == nullptr || s_hi < s_lo) return false;
     const int m = static_cast<int>(2.0 * h_);
     if (m != 2.0 * h_ || m < 2 || m > 16) return false;
-    const int count = s_hi - s_lo + 1;
+    const int count = (s_hi - s_lo) / step + 1;
     if (count > 32000 || static_cast<std::size_t>(count) > w_.stride) return false;
     const double t_first = line.at(s_lo);
-    const double t_last = line.at(s_hi);
+    const double t_last = line.at(s_lo + (count - 1) * step);
     const double t_min = std::min(t_first, t_last);
     const double t_max = std::max(t_first, t_last);
-    if (!(t_min - h_ >= 1.5 + 1e-6) || !(t_max + h_ <= image_.height() - 2.5 - 1e-6)) return false;
+    const int extent = kAlongX[e] ? image_.height() : image_.width();
+    if (!(t_min - h_ >= 1.5 + 1e-6) || !(t_max + h_ <= extent - 2.5 - 1e-6)) return false;
+    columns_[e] = kAlongX[e] && step == 1;
+    if (!columns_[e]) return profile_levels(e, line, s_lo, count, step, m, sub_sums, fea_sums);
     int run_count = 0;
     if (!find_runs(e, line, s_lo, count, m, run_count)) return false;
     run_count_[e] = run_count;
@@ -358,9 +366,63 @@ class EdgePass {
 #endif
   }
 
+  // The fast path profile by profile (left and right edges, sparse passes): per profile the
+  // integers g0 = first - final pixel and g1 = the pixels after the first, w0 (into d), and the
+  // level sums; false if a window does not span exactly m pixels.
+  bool profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int count, int step, int m,
+                      LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+    const bool along_x = kAlongX[e];
+    std::int32_t* __restrict g0 = w_.grey + (5 + 2 * e) * w_.stride;
+    std::int32_t* __restrict g1 = g0 + w_.stride;
+    float* __restrict w0 = w_.d + w_.stride * e;
+    const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
+    const std::ptrdiff_t along = along_x ? step : step * image_.stride();
+    const std::ptrdiff_t o1 = across, o2 = 2 * across, om = m * across;
+    const std::ptrdiff_t om1 = om + across, om2 = om + 2 * across;
+    const std::uint8_t* q = along_x ? image_.data() + s_lo : image_.row(s_lo);
+    std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+    // The window [t - h, t + h] covers u0 .. u0 + m with weights w0, 1, .., 1, 1 - w0, where
+    // u0 = floor(t - h + ½) and w0 = u0 + 1 - (t - h + ½) lies in (0, 1]; t steps linearly.
+    const double x_first = line.at(s_lo) - h_ + 0.5;
+    const double x_step = line.c1 * step;
+    for (int i = 0; i < count; ++i, q += along) {
+      const double x = x_first + x_step * i;
+      const int u0 = static_cast<int>(x);  // positive (checked by the caller)
+      const std::uint8_t* p = q + u0 * across;
+      int inner = p[o1];
+      if (m == 4) {
+        inner += p[o2] + p[3 * across];
+      } else {
+        for (int u = 2; u < m; ++u) inner += p[u * across];
+      }
+      const int final_px = p[om];
+      g0[i] = p[0] - final_px;
+      g1[i] = inner + final_px;
+      w0[i] = static_cast<float>((u0 + 1) - x);
+      const std::int32_t low = p[-o1] + p[-o2];
+      const std::int32_t high = p[om1] + p[om2];
+      low_sum += low;
+      low_moment += static_cast<std::int64_t>(i) * low;
+      high_sum += high;
+      high_moment += static_cast<std::int64_t>(i) * high;
+    }
+    const std::int64_t c = count;
+    const std::int64_t a = s_lo;
+    const std::int64_t st = step;
+    const std::int64_t sum_i = c * (c - 1) / 2;
+    const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+    const std::int64_t ks = c * a + st * sum_i;
+    const std::int64_t kss = c * a * a + 2 * a * st * sum_i + st * st * sum_ii;
+    const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + st * low_moment};
+    const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + st * high_moment};
+    sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+    fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+    return true;
+  }
+
   // Positions d of a fast edge and its robust line; the new line into `line`.
-  bool fast_edge(std::size_t e, EdgeLine& line, int s_lo, std::size_t n, const LevelSums::Line& b,
-                 const LevelSums::Line& f, bool keep_points) noexcept {
+  bool fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std::size_t n,
+                 const LevelSums::Line& b, const LevelSums::Line& f, bool keep_points) noexcept {
 #if defined(__SSE2__)
     const int m = static_cast<int>(2.0 * h_);
     const int count = static_cast<int>(n);
@@ -374,9 +436,9 @@ class EdgePass {
     // pixels after the first, w0 = u0 + ½ + h - t; b + f and f - b linear in the index j.
     const double k0 = s_lo;
     const float p_first = static_cast<float>(h_ * (b.at(k0) + f.at(k0)));
-    const float p_slope = static_cast<float>(h_ * (b.slope + f.slope));
+    const float p_slope = static_cast<float>(h_ * (b.slope + f.slope) * step);
     const float q_first = static_cast<float>(sign * (f.at(k0) - b.at(k0)));
-    const float q_slope = static_cast<float>(sign * (f.slope - b.slope));
+    const float q_slope = static_cast<float>(sign * (f.slope - b.slope) * step);
     const float c1 = static_cast<float>(line.c1);
     const __m128 vpf = _mm_set1_ps(p_first), vps = _mm_set1_ps(p_slope);
     const __m128 vqf = _mm_set1_ps(q_first), vqs = _mm_set1_ps(q_slope);
@@ -385,7 +447,36 @@ class EdgePass {
     const __m128i zero = _mm_setzero_si128();
     __m128 sd = _mm_setzero_ps(), sjd = _mm_setzero_ps();
     double sum_d = 0.0, sum_jd = 0.0;
-    for (int r = 0; r < run_count; ++r) {
+    if (!columns_[e]) {
+      // Profile by profile: g0, g1 and w0 (in d) from profile_levels(), 4 at a time.
+      const std::int32_t* __restrict g0 = w_.grey + (5 + 2 * e) * w_.stride;
+      const std::int32_t* __restrict g1 = g0 + w_.stride;
+      __m128 jg = _mm_setr_ps(0, 1, 2, 3);
+      int q = 0;
+      for (; q + 4 <= count; q += 4) {
+        const __m128 a0 =
+            _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g0 + q)));
+        const __m128 a1 =
+            _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g1 + q)));
+        const __m128 inside = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(d + q), a0));
+        const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
+        const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
+        const __m128 dv = _mm_div_ps(num, den);
+        _mm_storeu_ps(d + q, dv);
+        sd = _mm_add_ps(sd, dv);
+        sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
+        jg = _mm_add_ps(jg, step4);
+      }
+      for (; q < count; ++q) {
+        const float jf = static_cast<float>(q);
+        const float inside = static_cast<float>(g1[q]) + d[q] * static_cast<float>(g0[q]);
+        const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+        d[q] = dq;
+        sum_d += dq;
+        sum_jd += static_cast<double>(jf) * dq;
+      }
+    }
+    for (int r = 0; r < (columns_[e] ? run_count : 0); ++r) {
       const int i = runs[2 * r];
       const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
       const int u0 = runs[2 * r + 1];
@@ -456,16 +547,16 @@ class EdgePass {
     if (fit.inliers < 3) return false;
     // t' = window line + d: the sum of the two lines.
     EdgeLine out = fit;
-    out.s_ref = k0 + fit.s_ref;
-    out.c1 = line.c1 + fit.c1;
+    out.s_ref = k0 + step * fit.s_ref;  // s = k0 + step·j
+    out.c1 = line.c1 + fit.c1 / step;
     out.c0 = line.at(out.s_ref) + fit.c0;
     if (keep_points) {
       double* s = w_.s + w_.stride * e;
       double* t = w_.t + w_.stride * e;
       std::size_t i = 0;
       const __m128d lc0 = _mm_set1_pd(line.c0), lc1 = _mm_set1_pd(line.c1);
-      const __m128d vref = _mm_set1_pd(line.s_ref), two = _mm_set1_pd(2.0);
-      __m128d kv = _mm_setr_pd(k0, k0 + 1.0);
+      const __m128d vref = _mm_set1_pd(line.s_ref), two = _mm_set1_pd(2.0 * step);
+      __m128d kv = _mm_setr_pd(k0, k0 + step);
       for (; i + 2 <= n; i += 2) {
         const __m128 dv =
             _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(d + i)));
@@ -475,7 +566,7 @@ class EdgePass {
         kv = _mm_add_pd(kv, two);
       }
       for (; i < n; ++i) {
-        const double k = k0 + static_cast<double>(i);
+        const double k = k0 + static_cast<double>(step) * static_cast<double>(i);
         s[i] = k;
         t[i] = line.c0 + line.c1 * (k - line.s_ref) + d[i];
       }
@@ -1035,6 +1126,7 @@ class EdgePass {
   // half (else the window sum, zero and h).
   std::array<bool, 4> packed_{};
   std::array<int, 4> run_count_{};  // the fast path's window runs per edge
+  std::array<bool, 4> columns_{};   // the fast path by columns (else profile by profile)
 };
 
 }  // namespace kiloservo::detect::pass
