@@ -6,6 +6,7 @@
 // summary. Ctrl-C stops the stage safely and still writes the report.
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -24,6 +25,8 @@
 namespace kiloservo::apps {
 namespace {
 
+constexpr int kMaxSkippedFrames = 5;
+
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_sigint(int /*signal*/) { g_interrupted.store(true); }
 
@@ -32,7 +35,7 @@ nlohmann::json figure(const std::optional<double>& v) {
 }
 
 nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
-                            const std::string& camera_text) {
+                            const std::string& camera_text, double hold_s) {
   const auto& l = r.loop;
   nlohmann::json j;
   j["camera"] = camera_text;
@@ -75,6 +78,13 @@ nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
   j["realtime_active"] = r.realtime.active;
   j["realtime_warnings"] = r.realtime.warnings;
   j["log_dropped"] = r.log_dropped;
+  j["camera_stalls"] = r.camera_stalls;
+  j["loop_stalls"] = r.loop_stalls;
+  j["stalls_resumed"] = r.stalls_resumed;
+  j["stall_ms_max"] = r.stall_ms_max;
+  j["hold_brake_commands"] = r.hold_ticks;
+  j["max_skipped_frames"] = kMaxSkippedFrames;
+  j["hold_ms"] = 1e3 * hold_s;
   return j;
 }
 
@@ -105,7 +115,9 @@ Error write_plots(const runtime::RuntimeResult& r, const std::string& dir) {
   PlotSeries la{"arrival → command", {}, {}}, le{"exposure → command", {}, {}};
   for (std::size_t i = 0; i < n; i += step) {
     const auto& f = r.loop.frames[i];
-    if (r.truth_known) {
+    // A brake command from the host clock (a camera stall) has no frame: no truth, no latency.
+    if (std::isnan(r.arrival_to_command_us[i])) continue;
+    if (r.truth_known && !std::isnan(f.true_um.x)) {
       px.x.push_back(f.t_s);
       px.y.push_back(f.true_um.x);
       ex.x.push_back(f.t_s);
@@ -158,6 +170,10 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
               num("tracking_error_um_rms").c_str(), num("tracking_error_um_max").c_str());
   std::printf("  %-36s %s\n", "velocity error % max",
               num("feature_velocity_error_pct_max").c_str());
+  std::printf("  %-36s %s (%s resumed, longest %s ms)\n", "camera stalls: braked",
+              num("camera_stalls").c_str(), num("stalls_resumed").c_str(),
+              num("stall_ms_max").c_str());
+  std::printf("  %-36s %s\n", "  of which the loop thread overslept", num("loop_stalls").c_str());
   std::printf("  %-36s %s\n", "faults", num("faults").c_str());
   for (const auto& a : r.realtime.active) std::printf("  real-time: %s\n", a.c_str());
   if (!r.stop_reason.empty()) std::printf("  stop: %s\n", r.stop_reason.c_str());
@@ -182,6 +198,11 @@ int run_loop_job(const RunJob& job) {
       mode == "stop-and-go" ? control::LoopMode::kStopAndGo : control::LoopMode::kConstantVelocity;
   rc.loop.velocity_um_s = config->task.velocity_um_s;
   rc.loop.duration_s = job.duration_s;
+  // Lost or incomplete frames in a row before a controlled stop. The encoder predicts across them
+  // with the commanded motion, its guard bounding the gap (about 5 frames at 1 kHz with the
+  // default model error); at 1 % packet loss (8 packets a frame: ~8 % of frames incomplete) 4 in
+  // a row come every ~3 s of streaming, 6 every ~1.5 h.
+  rc.loop.max_skipped_frames = kMaxSkippedFrames;
   rc.duration_s = job.duration_s;
   rc.realtime = job.realtime;
   RunJob j2 = job;
@@ -269,12 +290,14 @@ int run_loop_job(const RunJob& job) {
     result->realtime.active.push_back("Aravis receiving thread SCHED_FIFO priority " +
                                       std::to_string(ac.stream_fifo_priority));
   }
+  const std::uint64_t kicks = virtual_camera ? virtual_camera->kicks() : 0;
   source.reset();
   virtual_camera.reset();
   for (const auto& w : result->realtime.warnings) {
     std::fprintf(stderr, "kiloservo %s: warning: %s\n", cmd.c_str(), w.c_str());
   }
-  const auto summary = summary_json(*result, j2, camera_text);
+  auto summary = summary_json(*result, j2, camera_text, rc.hold_s);
+  if (job.camera == "virtual") summary["virtual_camera_kicks"] = kicks;
   if (!job.report.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(job.report, ec);

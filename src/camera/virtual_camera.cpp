@@ -1,16 +1,21 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/camera/virtual_camera.hpp"
 
+#include <arpa/inet.h>
 #include <arv.h>
+#include <netinet/in.h>
 #include <pthread.h>
 #include <sched.h>
+#include <sys/socket.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <optional>
+#include <thread>
 
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/xy_stage.hpp"
@@ -63,9 +68,69 @@ struct VirtualCamera::Impl {
   std::optional<sim::CameraSimulator> renderer;
   Image scratch;  // for a region other than the scene's
   bool priority_set = false;
+  std::atomic<double> last_render_s{0.0};
+  std::atomic<bool> kicker_stop{false};
+  std::thread kicker;
+  int kick_socket = -1;
 
   ~Impl() {
+    stop_kicker();
     if (fake != nullptr) g_object_unref(fake);
+  }
+
+  // Aravis 0.8's fake-camera thread computes its poll timeout as (next slot − now) in unsigned
+  // arithmetic: when the slot begins between its loop's check and that computation (a race it
+  // runs every frame at 1000 fps, and that any preemption there widens), the difference wraps
+  // and the thread sleeps the poll's 100 ms clamp, unless a GVCP packet wakes it. Seen here
+  // about once in a few seconds. The kicker sends it a GVCP register read (the version register:
+  // no side effect) when no frame was rendered for 1.5 periods while streaming: the camera's
+  // frames resume within ~2 periods instead of 100 ms. Counted in kicks(); a real camera has
+  // no such thread and needs none.
+  void start_kicker(const std::string& address, int fifo_priority) {
+    kick_socket = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+    if (kick_socket < 0) return;
+    sockaddr_in to{};
+    to.sin_family = AF_INET;
+    to.sin_port = htons(3956);
+    if (inet_pton(AF_INET, address.c_str(), &to.sin_addr) != 1) return;
+    kicker = std::thread([this, to, fifo_priority] {
+      if (fifo_priority > 0) {
+        sched_param sp{};
+        sp.sched_priority = fifo_priority;
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);  // refused: it runs as it is
+      }
+      // GVCP READREG_CMD (0x0080) of register 0x0000, packet id 1, no acknowledge asked.
+      const unsigned char cmd[12] = {0x42, 0x00, 0x00, 0x80, 0x00, 0x04,
+                                     0x00, 0x01, 0x00, 0x00, 0x00, 0x00};
+      unsigned char sink[64];
+      double last_kick_s = 0.0;
+      while (!kicker_stop.load(std::memory_order_relaxed)) {
+        timespec ts{0, 500000};
+        nanosleep(&ts, nullptr);
+        while (recv(kick_socket, sink, sizeof sink, MSG_DONTWAIT) > 0) {
+        }
+        const double last = last_render_s.load(std::memory_order_relaxed);
+        guint32 period_us = 0;
+        arv_fake_camera_read_register(arv_gv_fake_camera_get_fake_camera(fake),
+                                      ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
+                                      &period_us);
+        const double period = 1e-6 * period_us, now = host_now_s();
+        if (last <= 0.0 || period <= 0.0 || now - last < 1.5 * period ||
+            now - last > 1.0 /* not streaming */ || now - last_kick_s < period) {
+          continue;
+        }
+        sendto(kick_socket, cmd, sizeof cmd, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+        last_kick_s = now;
+        owner->kicks_.fetch_add(1, std::memory_order_relaxed);
+      }
+    });
+  }
+
+  void stop_kicker() noexcept {
+    kicker_stop.store(true);
+    if (kicker.joinable()) kicker.join();
+    if (kick_socket >= 0) close(kick_socket);
+    kick_socket = -1;
   }
 
   static void fill(ArvBuffer* buffer, void* data, guint32 /*exposure_us*/, guint32 /*gain*/,
@@ -112,6 +177,10 @@ struct VirtualCamera::Impl {
         }
       }
     }
+    if (const double stall = owner->stall_s_.exchange(0.0); stall > 0.0 && stall < 10.0) {
+      timespec ts{static_cast<time_t>(stall), static_cast<long>((stall - std::floor(stall)) * 1e9)};
+      nanosleep(&ts, nullptr);  // the injected stall (stall_for)
+    }
     // The frame's slot has just begun: wait until `render_margin_s` before the next one, then
     // render at that moment (the truth records it) and send. Frames stay periodic.
     guint32 period_us = 0;
@@ -154,6 +223,7 @@ struct VirtualCamera::Impl {
     slot.truth = {t, p, v};
     slot.seq.store(2 * key + 2, std::memory_order_release);
     owner->rendered_.fetch_add(1, std::memory_order_relaxed);
+    last_render_s.store(t, std::memory_order_relaxed);
     const double us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - c0).count();
     if (us > owner->render_us_max_.load(std::memory_order_relaxed)) {
@@ -209,6 +279,7 @@ Expected<std::unique_ptr<VirtualCamera>> VirtualCamera::create(const VirtualCame
   arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT,
                                  static_cast<guint32>(cfg.scene.camera.height_px));
   arv_fake_camera_set_fill_pattern(fc, &Impl::fill, &m);
+  m.start_kicker(cfg.interface_address, cfg.fifo_priority);
   return vc;
 }
 
@@ -226,6 +297,7 @@ bool VirtualCamera::truth(std::uint64_t frame_id, ExposureTruth& out) const noex
 
 void VirtualCamera::shut_down() noexcept {
   if (impl_ && impl_->fake != nullptr) {
+    impl_->stop_kicker();
     g_object_unref(impl_->fake);  // joins its thread
     impl_->fake = nullptr;
   }

@@ -49,6 +49,21 @@ Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwa
   return f;
 }
 
+// The acceleration a force gives the stage through the plant model (µm/s²). Near rest (within
+// five stick velocities, where the measured velocity's noise would swing the smoothed Coulomb
+// term) a force below the Coulomb friction moves nothing, and above it only the excess does.
+double model_acceleration(double force_n, double v_um_s, const FeedForwardModel& m) noexcept {
+  const double v = v_um_s * 1e-6;
+  if (std::abs(v_um_s) < 5.0 * m.stick_velocity_um_s) {
+    const double excess = std::abs(force_n) - m.coulomb_n;
+    if (excess <= 0.0) return 0.0;
+    return (std::copysign(excess, force_n) - m.viscous_n_s_per_m * v) / m.mass_kg * 1e6;
+  }
+  const double friction =
+      m.viscous_n_s_per_m * v + m.coulomb_n * std::tanh(v_um_s / m.stick_velocity_um_s);
+  return (force_n - friction) / m.mass_kg * 1e6;
+}
+
 }  // namespace
 
 Expected<ServoLoop> ServoLoop::create(const ClosedLoopConfig& cfg) {
@@ -114,7 +129,9 @@ void ServoLoop::reset() noexcept {
   skipped_in_row_ = 0;
   started_ = false;
   stop_active_ = false;
-  stop_velocity_um_s_ = {};
+  holding_ = false;
+  stop_velocity_um_s_ = hold_velocity_um_s_ = {};
+  holds_ = resumed_ = 0;
   faults_ = 0;
   steps_seen_ = 0;
   first_fault_ = nullptr;
@@ -203,7 +220,10 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
 void ServoLoop::finish(const char* fault, double t) noexcept {
   if (fault != nullptr && !stop_active_) {
     stop_active_ = true;
-    stop_velocity_um_s_ = finite(last_velocity_um_s_) ? last_velocity_um_s_ : Vec2{};
+    // Braking already (a hold): the brake goes on from where it is, not from the old velocity.
+    const Vec2 v = holding_ ? hold_velocity_um_s_ : last_velocity_um_s_;
+    holding_ = false;
+    stop_velocity_um_s_ = finite(v) ? v : Vec2{};
     ++faults_;
     if (first_fault_ == nullptr) {
       first_fault_ = fault;
@@ -216,6 +236,51 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
     out_.status = fault != nullptr ? fault : "stopped";
   }
   last_t_s_ = t;
+  // The motion this force commands from when it acts on: the encoder's prediction includes it.
+  const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
+  if (finite(v) && finite(out_.force_n)) {
+    encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
+                                model_acceleration(out_.force_n.y, v.y, my_)},
+                               t + delay_s_);
+  }
+}
+
+void ServoLoop::resume() noexcept {
+  holding_ = false;
+  ++resumed_;
+  ax_.reset();
+  ay_.reset();
+  started_ = false;  // constant velocity: a new run-up from here
+  leading_x_um_ = -std::numeric_limits<double>::infinity();
+  coast_frames_ = 0;
+  skipped_in_row_ = 0;
+}
+
+ServoStatus ServoLoop::hold(double t) noexcept {
+  out_.detect_us = 0.0;
+  out_.new_step = false;
+  out_.servoed = false;
+  out_.position_ok = false;
+  if (stop_active_) {
+    finish(nullptr, t);
+    return ServoStatus::kStopping;
+  }
+  if (!holding_) {
+    holding_ = true;
+    ++holds_;
+    const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
+    hold_velocity_um_s_ = finite(v) ? v : Vec2{};
+  }
+  const Vec2 predicted = encoder_->encoder().predict_um(t);
+  out_.measured_um = out_.reference_um = predicted;
+  const char* fault = finite(predicted) ? nullptr : "non-finite";
+  if (fault == nullptr) {
+    out_.force_n =
+        stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+    out_.status = "hold";
+  }
+  finish(fault, t);
+  return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
 ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
@@ -243,6 +308,17 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   if (!finite(eo.position_um)) fault = "non-finite";
   last_meas_um_ = eo.position_um;
   last_velocity_um_s_ = eo.velocity_um_s;
+  if (holding_ && !stop_active_ && fault == nullptr) {
+    // Frames are back and the position re-acquired: brake on to rest, then servo from there.
+    if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
+      out_.force_n =
+          stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+      out_.status = "hold";
+      finish(nullptr, t);
+      return ServoStatus::kServoing;
+    }
+    resume();
+  }
   if (!stop_active_ && fault == nullptr) servo(eo.position_um, t, true, fault);
   finish(fault, t);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
@@ -254,8 +330,9 @@ ServoStatus ServoLoop::skip(double t) noexcept {
   out_.new_step = false;
   out_.servoed = false;
   out_.position_ok = false;
-  const Vec2 predicted =
-      last_meas_um_ + last_velocity_um_s_ * (finite(last_velocity_um_s_) ? t - last_t_s_ : 0.0);
+  if (holding_) return hold(t);  // the brake goes on
+  // The encoder's prediction: its last measurement and the motion commanded since.
+  const Vec2 predicted = encoder_->encoder().predict_um(t);
   out_.measured_um = predicted;
   out_.reference_um = predicted;
   const char* fault = nullptr;

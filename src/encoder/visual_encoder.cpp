@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "kiloservo/io/config_schema.hpp"
@@ -62,6 +63,8 @@ Error validate(const EncoderConfig& c) {
         "must be in [0.01, 0.5]");
   check("max_acceleration_um_s2", c.max_acceleration_um_s2, 0, 1e12, "must be in [0, 1e12]");
   check("position_noise_um", c.position_noise_um, 0, 1e6, "must be in [0, 1e6]");
+  check("model_error_um_s2", c.model_error_um_s2, 0, 1e12, "must be in [0, 1e12]");
+  check("model_error_fraction", c.model_error_fraction, 0, 10, "must be in [0, 10]");
   return errors;
 }
 
@@ -86,6 +89,9 @@ void VisualEncoder::home(Vec2 position_um) noexcept {
   home_um_ = position_um;
   home_velocity_um_s_ = {};
   home_velocity_known_ = false;
+  model_ = false;
+  n_segments_ = 0;
+  a_known_max_before_ = 0.0;
 }
 
 void VisualEncoder::home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
@@ -94,10 +100,71 @@ void VisualEncoder::home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
   home_velocity_known_ = true;
 }
 
+void VisualEncoder::set_acceleration(Vec2 a, double from_t_s) noexcept {
+  if (!std::isfinite(a.x) || !std::isfinite(a.y) || !std::isfinite(from_t_s)) return;
+  model_ = true;
+  // A later command replaces what was commanded from its time on.
+  while (n_segments_ > 0 && segments_[n_segments_ - 1].t_s >= from_t_s) --n_segments_;
+  if (n_segments_ == kSegments) {
+    // A gap this long (32 commands without a measurement) is beyond the guard anyway: the
+    // oldest two merge, the later one's acceleration from the earlier start (a bounded error).
+    for (std::size_t i = 1; i < n_segments_; ++i) segments_[i - 1] = segments_[i];
+    --n_segments_;
+  }
+  segments_[n_segments_++] = {from_t_s, a};
+}
+
+void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept {
+  dx = dv = {};
+  for (std::size_t i = 0; i < n_segments_; ++i) {
+    const double lo = std::max(segments_[i].t_s, last_t_s_);
+    const double hi = i + 1 < n_segments_ ? std::min(segments_[i + 1].t_s, t_s) : t_s;
+    if (!(hi > lo)) continue;
+    const double dt = hi - lo;
+    dx += dt * dv + (0.5 * dt * dt) * segments_[i].a_um_s2;
+    dv += dt * segments_[i].a_um_s2;
+  }
+}
+
+void VisualEncoder::restart_known_motion(double t_s) noexcept {
+  // last_t_s_ is now t_s: what was commanded before it is history, but the one acting at t_s and
+  // any later ones stay.
+  double before = 0.0;
+  std::size_t first = 0;
+  while (first + 1 < n_segments_ && segments_[first + 1].t_s <= t_s) ++first;
+  for (std::size_t i = 0; i < n_segments_; ++i) {
+    before = std::max({before, std::abs(segments_[i].a_um_s2.x), std::abs(segments_[i].a_um_s2.y)});
+  }
+  a_known_max_before_ = before;
+  for (std::size_t i = first; i < n_segments_; ++i) segments_[i - first] = segments_[i];
+  n_segments_ -= first;
+}
+
 Vec2 VisualEncoder::predict_um(double t_s) const noexcept {
   if (!referenced_) return home_um_;
   if (!velocity_known_) return last_um_;
-  return last_um_ + (t_s - last_t_s_) * velocity_um_s_;
+  Vec2 dx, dv;
+  known_motion(t_s, dx, dv);
+  return last_um_ + (t_s - last_t_s_) * velocity_um_s_ + dx;
+}
+
+Vec2 VisualEncoder::predict_velocity_um_s(double t_s) const noexcept {
+  if (!referenced_ || !velocity_known_) return velocity_um_s_;
+  Vec2 dx, dv;
+  known_motion(t_s, dx, dv);
+  return velocity_um_s_ + dv;
+}
+
+double VisualEncoder::uncertainty_um(double t_s) const noexcept {
+  if (!referenced_ || !velocity_known_) return std::numeric_limits<double>::infinity();
+  double known = a_known_max_before_;
+  for (std::size_t i = 0; i < n_segments_; ++i) {
+    known = std::max({known, std::abs(segments_[i].a_um_s2.x), std::abs(segments_[i].a_um_s2.y)});
+  }
+  const double a = model_ ? config_.model_error_um_s2 + config_.model_error_fraction * known
+                          : config_.max_acceleration_um_s2;
+  const double tau = t_s - last_t_s_;
+  return 0.5 * a * tau * (tau + last_dt_s_) + config_.position_noise_um;
 }
 
 Vec2 VisualEncoder::predicted_image_shift_px(double t_s) const noexcept {
@@ -195,6 +262,7 @@ EncoderStatus VisualEncoder::reference(std::size_t n) noexcept {
   last_um_ = previous_um_ = home_um_;
   last_t_s_ = previous_t_s_ = out_.t_s;
   last_dt_s_ = 0.0;
+  restart_known_motion(out_.t_s);
   out_.matched = matched;
   out_.prediction_error_um = {};
   out_.residual_rms_um = rms;
@@ -207,7 +275,7 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
     return finish(EncoderStatus::bad_time);
   }
   const Vec2 predicted = predict_um(t_s);
-  const double frame_dt = t_s - previous_t_s_;
+  const Vec2 previous_before = previous_um_;
   previous_t_s_ = t_s;
   previous_um_ = predicted;
   out_.position_um = predicted;
@@ -221,14 +289,13 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
   // The plausible prediction error per axis.
   Vec2 plausible = config_.max_motion_fraction * pitch_um_;
   if (velocity_known_) {
-    const Vec2 motion = frame_dt * velocity_um_s_;
+    // The predicted motion since the previous frame (with the commanded motion, if given).
+    const Vec2 motion = predicted - previous_before;
     if (std::abs(motion.x) > config_.max_motion_fraction * pitch_um_.x ||
         std::abs(motion.y) > config_.max_motion_fraction * pitch_um_.y) {
       return latch(EncoderStatus::overspeed);
     }
-    const double tau = t_s - last_t_s_;
-    const double u =
-        0.5 * config_.max_acceleration_um_s2 * tau * (tau + last_dt_s_) + config_.position_noise_um;
+    const double u = uncertainty_um(t_s);
     if (u > config_.max_uncertainty_fraction * std::min(pitch_um_.x, pitch_um_.y)) {
       return latch(EncoderStatus::prediction_uncertain);
     }
@@ -244,11 +311,16 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
   }
   const Vec2 measured = predicted - mean_error;
   const double tau = t_s - last_t_s_;
-  velocity_um_s_ = (1.0 / tau) * (measured - last_um_);
+  // The mean velocity over the interval; with a commanded motion, its end velocity (the known
+  // acceleration's lag removed: v_end = mean − dx/τ + dv).
+  Vec2 dx, dv;
+  known_motion(t_s, dx, dv);
+  velocity_um_s_ = (1.0 / tau) * (measured - last_um_ - dx) + dv;
   velocity_known_ = true;
   last_dt_s_ = tau;
   last_um_ = previous_um_ = measured;
   last_t_s_ = t_s;
+  restart_known_motion(t_s);
   out_.position_um = measured;
   out_.velocity_um_s = velocity_um_s_;
   out_.matched = matched;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <thread>
 #include <vector>
@@ -24,10 +25,13 @@ struct LogRecord {
   bool truth = false;
   bool servoed = false;
   bool position_ok = false;
+  bool frame = true;      // false: a brake command from the host clock (no frame)
+  bool tracking = false;  // in the tracking figures: servoed skip_s after the (re)start
 };
 
 LatencyFigures figures(std::vector<double> v) {
   LatencyFigures f;
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
   if (v.empty()) return f;
   std::sort(v.begin(), v.end());
   auto at = [&](double p) {
@@ -54,6 +58,11 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   if (!(cfg.watchdog_periods >= 1.0) || cfg.watchdog_periods > 3.0) {
     errors.add("run: watchdog " + std::to_string(cfg.watchdog_periods) +
                " frame periods: must be in [1, 3] (a lost camera stops the stage within three)");
+  }
+  if (!(cfg.hold_s >= 0.0) || cfg.hold_s > 1.0) {
+    errors.add(
+        "run: hold " + std::to_string(cfg.hold_s) +
+        " s: must be in [0, 1] (a stalled camera's frames back within this are re-acquired)");
   }
   if (cfg.log_capacity < 16) errors.add("run: log capacity must be at least 16 records");
   auto servo = control::ServoLoop::create(cfg.loop);
@@ -136,17 +145,71 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     if (!ring.push(r)) ++dropped;
   };
 
+  double next_tick = 0.0;    // while braking without frames: the next brake command
+  double stall_from = -1.0;  // the arrival before a silence (negative: none)
+  bool relock_failed = false, late = false;
+  double relock_stall_ms = 0.0;
+  double run_up_from = 0.0;
+  std::uint64_t resumes_seen = 0;
   for (;;) {
     if (interrupt != nullptr && interrupt->load(std::memory_order_relaxed) && !servo->stopping()) {
       servo->stop("interrupted", last_t);
       end = End::kInterrupt;
     }
-    const double timeout = have_first ? cfg.watchdog_periods * T : cfg.first_frame_timeout_s;
+    const double deadline = stall_from >= 0.0 ? next_tick : last_arrival + cfg.watchdog_periods * T;
+    const double timeout =
+        have_first ? std::max(0.0, deadline - host_now_s()) : cfg.first_frame_timeout_s;
     const FrameStatus status = source.next(frame, timeout);
     const double got = host_now_s();
-    if (status == FrameStatus::kTimeout || status == FrameStatus::kClosed) {
+    if (status == FrameStatus::kClosed || (status == FrameStatus::kTimeout && !have_first)) {
       if (end == End::kDuration) end = End::kCamera;
       break;
+    }
+    if (status == FrameStatus::kTimeout) {
+      // No frame for watchdog_periods (or one more period of a hold): brake now.
+      if (stall_from < 0.0) {
+        stall_from = last_arrival;
+        ++res.camera_stalls;
+        if (got - deadline > T) ++res.loop_stalls;  // the wait itself overslept
+      }
+      if (got - last_arrival > cfg.hold_s) {
+        if (end == End::kDuration) end = End::kCamera;
+        break;
+      }
+      const double t = std::max(got - t0, last_t + 1e-6);
+      servo->hold(t);
+      const control::ServoOutput& so = servo->output();
+      const double tc = host_now_s();
+      if (stage != nullptr) stage->command(so.force_n, tc);
+      ++res.hold_ticks;
+      next_tick = got + T;
+      LogRecord r;
+      r.rec.t_s = t;
+      r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
+      r.rec.measured_um = so.measured_um;
+      r.rec.reference_um = so.measured_um;
+      r.rec.force_n = so.force_n;
+      r.rec.loop_us = nan;
+      r.rec.status = so.status;
+      r.arrival_us = r.exposure_us = nan;
+      r.frame = false;
+      push(r);
+      last_t = t;
+      if (servo->stopping()) {
+        rest_frames = at_rest(so.force_n) ? rest_frames + 1 : 0;
+        if (rest_frames >= 5) break;
+      }
+      continue;
+    }
+    // A frame handed over more than two periods after it arrived: the loop thread was stalled.
+    const bool late_now = got - frame.arrival_s > 2.0 * T;
+    if (late_now && !late) ++res.loop_stalls;
+    late = late_now;
+    double stall_ms = 0.0;
+    if (stall_from >= 0.0) {
+      stall_ms = (frame.arrival_s - stall_from) * 1e3;
+      res.stall_ms_max = std::max(res.stall_ms_max, stall_ms);
+      stall_from = -1.0;
     }
     camera::ExposureTruth tr;
     const bool known = truth != nullptr && truth->truth(frame.frame_id, tr);
@@ -164,8 +227,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     const double t = exposure - t0;
     // Frames that never arrived: predicted across (ServoLoop counts them against its limit).
     const auto max_skip = static_cast<std::uint64_t>(cfg.loop.max_skipped_frames) + 1;
+    // (Not before the last command: a stall's brake commands already covered those periods.)
     for (std::uint64_t i = std::min(frame.missed_before, max_skip); i >= 1; --i) {
-      servo->skip(t - static_cast<double>(i) * T);
+      const double ti = t - static_cast<double>(i) * T;
+      if (ti > last_t) servo->skip(ti);
     }
     res.frames_missed += frame.missed_before;
     if (status == FrameStatus::kOk) {
@@ -179,6 +244,11 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     const double tc = host_now_s();
     if (stage != nullptr) stage->command(so.force_n, tc);
     source.release();
+    if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&
+        end == End::kDuration && !relock_failed) {
+      relock_failed = true;  // the frame that ended a stall could not be matched unambiguously
+      relock_stall_ms = stall_ms;
+    }
     LogRecord r;
     r.rec.t_s = t;
     r.rec.true_um = known ? tr.stage_um : Vec2{nan, nan};
@@ -195,6 +265,12 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     r.stepped = status == FrameStatus::kOk;
     r.truth = known;
     r.servoed = so.servoed && !servo->stopping();
+    // The tracking figures leave out the run-up: skip_s after the start and after each resume.
+    if (servo->resumed() != resumes_seen) {
+      resumes_seen = servo->resumed();
+      run_up_from = t;
+    }
+    r.tracking = t >= run_up_from + cfg.loop.skip_s;
     r.position_ok = so.position_ok;
     if (tc - exposure > T) ++res.deadline_misses;
     push(r);
@@ -213,10 +289,14 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     const double since_ms = (host_now_s() - last_arrival) * 1e3;
     servo->stop("camera-lost", last_t);
     if (stage != nullptr) stage->command(servo->output().force_n, host_now_s());
+    char wd[32];
+    std::snprintf(wd, sizeof wd, "%.3g", cfg.watchdog_periods);
     res.stop_reason =
         have_first
             ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) + " ms after frame " +
-                  std::to_string(last_id) + " (it disappeared or stalled): the stage was stopped"
+                  std::to_string(last_id) + ": it disappeared (silent beyond the " +
+                  std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) +
+                  " ms hold); the stage was braked from " + wd + " frame periods on and stopped"
             : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
     double t = last_t;
     for (int i = 0; i < 20000; ++i) {
@@ -229,11 +309,17 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
   } else if (end == End::kInterrupt) {
     res.stop_reason = "interrupted: the stage was stopped";
+  } else if (end == End::kFault && relock_failed) {
+    res.stop_reason = "camera: stalled " + std::to_string(relock_stall_ms).substr(0, 5) +
+                      " ms; the position could not be re-acquired after it (" +
+                      servo->first_fault() + " at t = " + std::to_string(servo->first_fault_t_s()) +
+                      " s): the stage was braked and stopped";
   } else if (end == End::kFault) {
     res.stop_reason = std::string("fault: ") + servo->first_fault() +
                       " at t = " + std::to_string(servo->first_fault_t_s()) +
                       " s: the stage was stopped";
   }
+  res.stalls_resumed = servo->resumed();
   source.stop();
   logging_done.store(true, std::memory_order_release);
   logger.join();
@@ -251,7 +337,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   std::size_t enc_n = 0, trk_n = 0, vel_n = 0;
   for (const auto& r : records) {
     out.frames.push_back(r.rec);
-    if (!r.position_ok) ++out.frames_lost;
+    if (r.frame && !r.position_ok) ++out.frames_lost;
     arrival_us.push_back(r.arrival_us);
     exposure_us.push_back(r.exposure_us);
     processing_us.push_back(r.rec.loop_us);
@@ -262,7 +348,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       enc_sum2 += dot(e, e);
       ++enc_n;
     }
-    if (cv_mode && r.truth && r.servoed && r.rec.t_s >= cfg.loop.skip_s) {
+    if (cv_mode && r.truth && r.servoed && r.tracking) {
       const Vec2 e = r.rec.reference_um - r.rec.true_um;
       trk_sum2 += dot(e, e);
       trk_max = std::max(trk_max, norm(e));

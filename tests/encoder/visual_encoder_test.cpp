@@ -193,6 +193,62 @@ TEST(VisualEncoder, FewFeaturesCoastThenFaultWhenThePredictionIsTooUncertain) {
   EXPECT_EQ(enc->step(lattice.centres({200, 0}), 0.6), EncoderStatus::ok);
 }
 
+// A braking stage (commanded −2 m/s² from t = 1 ms on) seen again after four skipped frames: with
+// the commanded acceleration the prediction lands on it and the guard lets the gap pass; without
+// it the same gap latches prediction_uncertain (its a_max covers any acceleration).
+TEST(VisualEncoder, ACommandedAccelerationIsPredictedAcrossSkippedFrames) {
+  const Lattice lattice;
+  const double a = -2e6, v0 = 20000.0;  // µm/s², µm/s
+  const auto x = [&](double t) {
+    return v0 * t + (t > 0.001 ? 0.5 * a * (t - 0.001) * (t - 0.001) : 0.0);
+  };
+  for (const bool commanded : {true, false}) {
+    SCOPED_TRACE(commanded ? "commanded" : "no model");
+    auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+    ASSERT_TRUE(enc);
+    ASSERT_EQ(enc->step(lattice.centres({x(0.0), 0}), 0.0), EncoderStatus::ok);
+    if (commanded) enc->set_acceleration({0.0, 0.0}, 0.0);
+    ASSERT_EQ(enc->step(lattice.centres({x(0.001), 0}), 0.001), EncoderStatus::ok);
+    if (commanded) enc->set_acceleration({a, 0.0}, 0.001);
+    // Frames at 2, 3, 4 and 5 ms lost; the one at 6 ms arrives.
+    const double t = 0.006;
+    const Vec2 predicted = enc->predict_um(t);
+    if (commanded) {
+      EXPECT_NEAR(predicted.x, x(t), 1e-6);
+      EXPECT_NEAR(enc->predict_velocity_um_s(t).x, v0 + a * (t - 0.001), 1e-6);
+    } else {
+      EXPECT_NEAR(predicted.x, v0 * t, 1e-6);
+    }
+    const EncoderStatus s = enc->step(lattice.centres({x(t), 0}), t);
+    if (commanded) {
+      ASSERT_EQ(s, EncoderStatus::ok);
+      EXPECT_NEAR(enc->output().position_um.x, x(t), 1e-6);
+      // The end velocity, not the interval's mean: the known acceleration's lag removed.
+      EXPECT_NEAR(enc->output().velocity_um_s.x, v0 + a * (t - 0.001), 1e-3);
+    } else {
+      EXPECT_EQ(s, EncoderStatus::prediction_uncertain);
+    }
+  }
+}
+
+// The commanded motion narrows the guard's bound, it does not remove it: a long enough gap still
+// latches, and a command given for a time before the last measurement only counts from it.
+TEST(VisualEncoder, WithACommandedAccelerationALongGapStillLatches) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  enc->set_acceleration({0.0, 0.0}, 0.0);
+  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);
+  enc->set_acceleration({1e6, 0.0}, 0.0005);  // counts from the measurement at 1 ms on
+  EXPECT_NEAR(enc->predict_um(0.002).x, 10.0 + 0.5, 1e-6);
+  // u = ½·2e6·τ(τ + 1 ms) + 1 µm against 0.4 · 115 µm: fine at τ = 5 ms, not at 7 ms.
+  EXPECT_LT(enc->uncertainty_um(0.006), 0.4 * 115.0);
+  EXPECT_GT(enc->uncertainty_um(0.008), 0.4 * 115.0);
+  EXPECT_EQ(enc->step(lattice.centres({40, 0}), 0.008), EncoderStatus::prediction_uncertain);
+  EXPECT_TRUE(enc->faulted());
+}
+
 TEST(VisualEncoder, ATimeStampThatDoesNotIncreaseIsRejected) {
   const Lattice lattice;
   auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);

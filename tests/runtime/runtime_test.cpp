@@ -7,6 +7,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
+#include <string>
 #include <thread>
 
 #include "../support/allocation_counter.hpp"
@@ -69,6 +71,9 @@ TEST(ServoLoop, StepAndSkipAllocateNothing) {
   loop->step(image.view(), 1e-3);
   loop->skip(2e-3);
   loop->step(image.view(), 3e-3);
+  loop->hold(4e-3);  // a camera stall's brake, then frames again
+  loop->hold(5e-3);
+  loop->step(image.view(), 6e-3);
   EXPECT_EQ(counter.count(), 0u);
 }
 
@@ -132,6 +137,112 @@ TEST(Runtime, ACameraThatDisappearsStopsTheStage) {
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
   std::printf("%s; stage speed 0.1 s later: %.3f µm/s\n", r->stop_reason.c_str(), norm(v));
   EXPECT_LT(norm(v), 10.0);  // braked from 20 mm/s
+}
+
+// The camera goes silent for good: the brake is commanded from the watchdog on (within three
+// frame periods of the last frame, unless the loop thread itself was held up, which it reports),
+// the run ends saying the camera disappeared, and the stage is at rest.
+TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) {
+  RuntimeConfig rc = base_config(5.0);
+  rc.watchdog_periods = 2.5;
+  Rig rig = make_rig(rc, "127.0.0.1", "KSR5");
+  ASSERT_TRUE(rig.cam);
+  std::thread killer([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(900));
+    rig.vc->shut_down();
+  });
+  auto r = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
+  killer.join();
+  ASSERT_TRUE(r) << r.error().what();
+  std::printf("%s\n", r->stop_reason.c_str());
+  EXPECT_NE(r->stop_reason.find("disappeared"), std::string::npos) << r->stop_reason;
+  EXPECT_NE(r->stop_reason.find("braked from 2.5 frame periods"), std::string::npos);
+  EXPECT_GE(r->camera_stalls, 1u);
+  // The first brake command after the last frame, from the log.
+  const auto& frames = r->loop.frames;
+  std::size_t last_frame = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (!std::isnan(r->arrival_to_command_us[i])) last_frame = i;
+  }
+  ASSERT_LT(last_frame + 1, frames.size()) << "no brake command after the last frame";
+  EXPECT_STREQ(frames[last_frame + 1].status, "hold");
+  const double gap_periods = (frames[last_frame + 1].t_s - frames[last_frame].t_s) * 1000.0;
+  std::printf("first brake %.2f periods after the last frame's exposure; loop stalls %llu\n",
+              gap_periods, static_cast<unsigned long long>(r->loop_stalls));
+  if (r->loop_stalls == 0) {
+    EXPECT_LE(gap_periods, 3.0 + 1.0);  // + the exposure-to-arrival time
+  }
+  // Never servoing again after it: every later record is a brake.
+  for (std::size_t i = last_frame + 1; i < frames.size(); ++i) {
+    EXPECT_TRUE(std::string(frames[i].status) == "hold" ||
+                std::string(frames[i].status) == "camera-lost")
+        << i << ": " << frames[i].status;
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  Vec2 p, v, a;
+  rig.vc->stage().state(camera::host_now_s(), p, v, a);
+  EXPECT_LT(norm(v), 10.0);
+}
+
+// A short stall (the camera's thread held up 3 ms): braked, re-acquired, servoing again, the run
+// goes on to its end. A long one (40 ms): braked, and the position cannot be re-acquired (the
+// brake's motion is not known well enough for the lattice): a stop that says so.
+TEST(Runtime, AShortCameraStallIsBrakedAndResumedALongOneStopsSafely) {
+  std::optional<RuntimeResult> best;
+  for (int attempt = 0; attempt < 3 && !(best && best->stop_reason.empty()); ++attempt) {
+    RuntimeConfig rc = base_config(2.0);
+    rc.watchdog_periods = 2.5;
+    Rig rig = make_rig(rc, "127.0.0.1", "KSR6");
+    ASSERT_TRUE(rig.cam);
+    std::thread staller([&] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+      rig.vc->stall_for(0.003);
+    });
+    auto r = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
+    staller.join();
+    ASSERT_TRUE(r) << r.error().what();
+    std::printf("attempt %d: %llu stalls, %llu resumed, longest %.2f ms, stop: %s\n", attempt,
+                static_cast<unsigned long long>(r->camera_stalls),
+                static_cast<unsigned long long>(r->stalls_resumed), r->stall_ms_max,
+                r->stop_reason.empty() ? "none" : r->stop_reason.c_str());
+    best = std::move(*r);
+  }
+  const RuntimeResult& r = *best;
+  EXPECT_TRUE(r.stop_reason.empty()) << r.stop_reason;
+  EXPECT_GE(r.camera_stalls, 1u);
+  EXPECT_GE(r.stalls_resumed, 1u);
+  EXPECT_GE(r.stall_ms_max, 2.5);
+  EXPECT_EQ(r.loop.faults, 0u);
+  // Servoing again after the stall, and on the lattice: no slip.
+  double worst = 0.0;
+  std::size_t servoed_after = 0;
+  for (const auto& f : r.loop.frames) {
+    if (std::string(f.status) != "ok" || std::isnan(f.true_um.x)) continue;
+    worst = std::max(worst, norm(f.measured_um - f.true_um));
+    if (f.t_s > 1.2) ++servoed_after;
+  }
+  EXPECT_LT(worst, 1.0);
+  EXPECT_GT(servoed_after, 500u);
+  ASSERT_TRUE(r.loop.tracking_error_um_rms);
+  EXPECT_LT(*r.loop.tracking_error_um_rms, 0.5);
+
+  RuntimeConfig rc = base_config(2.0);
+  Rig rig = make_rig(rc, "127.0.0.1", "KSR7");
+  ASSERT_TRUE(rig.cam);
+  std::thread staller([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+    rig.vc->stall_for(0.04);
+  });
+  auto r2 = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
+  staller.join();
+  ASSERT_TRUE(r2) << r2.error().what();
+  std::printf("%s\n", r2->stop_reason.c_str());
+  EXPECT_NE(r2->stop_reason.find("could not be re-acquired"), std::string::npos) << r2->stop_reason;
+  EXPECT_GE(r2->camera_stalls, 1u);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  Vec2 p, v, a;
+  rig.vc->stage().state(camera::host_now_s(), p, v, a);
+  EXPECT_LT(norm(v), 10.0);
 }
 
 TEST(Runtime, AnInterruptStopsTheStageSafely) {

@@ -22,6 +22,10 @@
 // The GenICam description: Aravis' own for its fake camera (built into libaravis); the frame rate
 // goes up to 1000 fps. Packet loss is injected by the fake camera's "gvsp-lost-ratio" (each
 // GVSP packet dropped with that probability).
+//
+// A kicker thread wakes the fake camera's thread with a GVCP register read when no frame was
+// rendered for 1.5 periods: Aravis 0.8's thread otherwise oversleeps 100 ms now and then (an
+// unsigned wrap in its poll timeout; see virtual_camera.cpp). kicks() counts them.
 #pragma once
 
 #include <array>
@@ -43,7 +47,7 @@ struct VirtualCameraConfig {
   std::string serial = "KS0001";
   double packet_loss = 0.0;  // probability that a GVSP packet is dropped, [0, 0.5]
   int fifo_priority = 0;     // >0: the camera's thread (render + send) at this SCHED_FIFO priority
-  double render_margin_s = 6e-4;  // render this long before the next frame's slot (see below)
+  double render_margin_s = 4e-4;  // render this long before the next frame's slot (see below)
   int cpu = -1;                   // pin the camera's thread to this CPU (negative: no affinity)
 };
 
@@ -64,10 +68,16 @@ class VirtualCamera final : public TruthSource {
   bool truth(std::uint64_t frame_id, ExposureTruth& out) const noexcept override;
   [[nodiscard]] std::uint64_t frames_rendered() const noexcept { return rendered_.load(); }
   [[nodiscard]] double render_us_max() const noexcept { return render_us_max_.load(); }
+  // GVCP packets sent to wake the fake camera's thread from Aravis' 100 ms oversleep (see
+  // virtual_camera.cpp, the kicker).
+  [[nodiscard]] std::uint64_t kicks() const noexcept { return kicks_.load(); }
   // Set when the camera thread's priority was refused.
   [[nodiscard]] bool priority_refused() const noexcept { return priority_refused_.load(); }
   // Stops serving (the camera "disappears" for its clients).
   void shut_down() noexcept;
+  // Fault injection: the camera's thread stops for `seconds` at its next frame (a stall: no
+  // packet meanwhile), then goes on; the frame ids go on without a gap.
+  void stall_for(double seconds) noexcept { stall_s_.store(seconds); }
 
   struct Impl;
 
@@ -85,6 +95,8 @@ class VirtualCamera final : public TruthSource {
   std::array<Slot, kTruthSlots> slots_;
   std::atomic<std::uint64_t> rendered_{0};
   std::atomic<double> render_us_max_{0.0};
+  std::atomic<std::uint64_t> kicks_{0};
+  std::atomic<double> stall_s_{0.0};
   std::atomic<bool> priority_refused_{false};
 };
 

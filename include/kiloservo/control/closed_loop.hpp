@@ -26,10 +26,19 @@
 // ServoLoop is the per-frame part (steps 2 and 3, and the safety logic), shared with the real-time
 // loop (runtime/): run_closed_loop() drives it with rendered frames and the plant; the runtime
 // drives it with frames from a camera. A frame that did not arrive whole (lost, incomplete) is
-// skip()ped: the position is predicted from the encoder's last velocity, the reference and the
-// controllers run on the prediction (stop-and-go holds its force), and more than
-// max_skipped_frames in a row is a fault (the encoder's own prediction uncertainty would
-// latch soon after).
+// skip()ped: the position is predicted by the encoder from its last measurement and the motion
+// the loop commanded since (each frame's force through the plant model, set_acceleration), the
+// reference and the controllers run on the prediction (stop-and-go holds its force), and more
+// than max_skipped_frames in a row is a fault; the encoder's prediction uncertainty (which then
+// grows with the model's error bound, not the whole acceleration bound) latches too when the
+// gap gets too long for an unambiguous lattice match.
+//
+// A camera that goes silent (the runtime's watchdog) is hold()ed: the controlled stop's brake at
+// once, on the host clock every period, not a fault. Frames coming back are measured through the
+// encoder's guard (its prediction includes the brake's commanded motion; a prediction too
+// uncertain for the lattice latches a fault: a stop); the brake goes on to rest, then servoing
+// starts again from there (constant velocity: a new run-up from the measured position; the
+// controllers' integrators cleared).
 #pragma once
 
 #include <cstdint>
@@ -135,9 +144,14 @@ class ServoLoop {
   ServoStatus skip(double t_s) noexcept;
   // A controlled stop from now on (camera gone, operator): counts as a fault with `reason`.
   void stop(const char* reason, double t_s) noexcept;
+  // No frame (the camera stalled): brake now; step() re-acquires and resumes (see above).
+  ServoStatus hold(double t_s) noexcept;
 
   [[nodiscard]] const ServoOutput& output() const noexcept { return out_; }
   [[nodiscard]] bool stopping() const noexcept { return stop_active_; }
+  [[nodiscard]] bool holding() const noexcept { return holding_; }
+  [[nodiscard]] std::uint64_t holds() const noexcept { return holds_; }      // hold()s begun
+  [[nodiscard]] std::uint64_t resumed() const noexcept { return resumed_; }  // servoing again
   [[nodiscard]] std::uint64_t faults() const noexcept { return faults_; }
   [[nodiscard]] const char* first_fault() const noexcept { return first_fault_; }  // or nullptr
   [[nodiscard]] double first_fault_t_s() const noexcept { return first_fault_t_s_; }
@@ -152,6 +166,7 @@ class ServoLoop {
   ServoLoop() = default;
   void servo(Vec2 meas, double t_s, bool measured, const char*& fault) noexcept;
   void finish(const char* fault, double t_s) noexcept;
+  void resume() noexcept;
 
   ClosedLoopConfig config_;
   std::optional<calib::TelecentricCamera> camera_;
@@ -167,8 +182,9 @@ class ServoLoop {
   double last_t_s_ = 0.0;
   Vec2 last_meas_um_, last_velocity_um_s_;
   int coast_frames_ = 0, skipped_in_row_ = 0;
-  bool started_ = false, stop_active_ = false;
-  Vec2 stop_velocity_um_s_;
+  bool started_ = false, stop_active_ = false, holding_ = false;
+  Vec2 stop_velocity_um_s_, hold_velocity_um_s_;
+  std::uint64_t holds_ = 0, resumed_ = 0;
   std::uint64_t faults_ = 0, steps_seen_ = 0;
   const char* first_fault_ = nullptr;
   double first_fault_t_s_ = 0.0;

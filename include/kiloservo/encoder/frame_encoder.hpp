@@ -38,6 +38,11 @@ class FrameEncoder {
     encoder_.home(position_um, velocity_um_s);
   }
 
+  // The commanded acceleration from `from_t_s` on (VisualEncoder::set_acceleration).
+  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept {
+    encoder_.set_acceleration(acceleration_um_s2, from_t_s);
+  }
+
   [[nodiscard]] const VisualEncoder& encoder() const noexcept { return encoder_; }
   [[nodiscard]] const detect::TrackingWorkspace& tracking() const noexcept { return tracking_; }
   [[nodiscard]] detect::TrackStatus track_status() const noexcept { return track_status_; }

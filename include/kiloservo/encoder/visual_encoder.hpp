@@ -18,13 +18,26 @@
 // The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
 // site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
 // faulted (latched) until home(), whenever that could happen:
-//   overspeed            the predicted motion per frame exceeds `max_motion_fraction` (0.45) of a
-//                        pitch on an axis: the next frames are too close to the ambiguity;
+//   overspeed            the predicted motion since the previous frame exceeds
+//                        `max_motion_fraction` (0.45) of a pitch on an axis: the next frames are
+//                        too close to the ambiguity;
 //   prediction_uncertain the prediction's uncertainty, a_max·τ(τ + dt)/2 + noise (τ the time
 //                        since the last measurement, a_max `max_acceleration_um_s2`), exceeds
 //                        `max_uncertainty_fraction` (0.4) of a pitch (features lost too long);
 //   implausible_motion   the measured prediction error exceeds that uncertainty: the stage moved
 //                        in a way the acceleration bound excludes, possibly by a whole pitch.
+// The commanded motion. A loop that knows its own force command (through the plant model) gives
+// the acceleration it commands with set_acceleration(a, from_t): the prediction then adds the
+// commanded motion since the last measurement (piecewise-constant accelerations, integrated
+// exactly), the velocity estimate drops the lag that known acceleration causes, and a_max above is
+// replaced by the bound on what the model does not explain: `model_error_um_s2` (2 m/s², e.g. an
+// unmodelled force of 2 N on a 1 kg axis) + `model_error_fraction` (25 %) of the largest commanded
+// acceleration since the measurement before the last. The uncertainty then grows with that
+// residual, not with the whole acceleration: frames skipped in a row (lost packets) stay within
+// the guard for longer (about 5 at 1 kHz with the defaults, against 2 without a model), and the
+// guard still latches once even a model error of that size could alias. Without set_acceleration
+// since home(), nothing changes.
+//
 // Until the velocity is known (the frame after the reference, unless home() was given it) the
 // plausible error is the overspeed limit. A frame with fewer than `min_features` matched features
 // returns too_few_features and coasts on the prediction (not latched: the uncertainty check
@@ -56,6 +69,8 @@ struct EncoderConfig {
   double max_uncertainty_fraction = 0.4;  // prediction uncertainty / pitch
   double max_acceleration_um_s2 = 1e7;    // 10 m/s²: bounds the plausible prediction error
   double position_noise_um = 1.0;         // added to the plausible prediction error
+  double model_error_um_s2 = 2e6;         // with set_acceleration: unexplained acceleration bound
+  double model_error_fraction = 0.25;     // ... + this fraction of the commanded acceleration
 };
 
 // Every violation, one line each: "encoder: pitch_x_um = 0: must be > 0".
@@ -102,8 +117,16 @@ class VisualEncoder {
   [[nodiscard]] const EncoderOutput& output() const noexcept { return out_; }
   [[nodiscard]] bool referenced() const noexcept { return referenced_; }
   [[nodiscard]] bool faulted() const noexcept { return latched_; }
+  // The acceleration commanded from `from_t_s` on (µm/s², the loop's force through the plant
+  // model), until the next call; see "The commanded motion" above. Allocation-free.
+  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept;
   // The predicted stage position at time t_s (the last measurement when no velocity is known).
   [[nodiscard]] Vec2 predict_um(double t_s) const noexcept;
+  // The predicted velocity at t_s (with the commanded acceleration, if given).
+  [[nodiscard]] Vec2 predict_velocity_um_s(double t_s) const noexcept;
+  // The prediction's uncertainty at t_s (µm, the guard's figure; infinite before the velocity is
+  // known).
+  [[nodiscard]] double uncertainty_um(double t_s) const noexcept;
   // How far the features are predicted to move in the image from the last frame to t_s.
   [[nodiscard]] Vec2 predicted_image_shift_px(double t_s) const noexcept;
   // Frames per status since construction.
@@ -116,6 +139,10 @@ class VisualEncoder {
  private:
   VisualEncoder(const EncoderConfig& config, const calib::TelecentricCamera& camera);
   EncoderStatus finish(EncoderStatus status) noexcept;
+  // The commanded motion since the last measurement, up to t_s: displacement beyond the
+  // velocity's, and velocity change.
+  void known_motion(double t_s, Vec2& dx_um, Vec2& dv_um_s) const noexcept;
+  void restart_known_motion(double t_s) noexcept;
   EncoderStatus reference(std::size_t n) noexcept;
   EncoderStatus measure_prepared(std::size_t n, double t_s) noexcept;
   int match(std::size_t n, Vec2 predicted, Vec2& mean_error, double& rms) noexcept;
@@ -140,6 +167,17 @@ class VisualEncoder {
   Vec2 velocity_um_s_;
   double previous_t_s_ = 0.0;  // the last frame's time stamp, measured or not
   Vec2 previous_um_;           // the last frame's position, measured or predicted
+  // The commanded motion (set_acceleration): accelerations from their start times on, kept from
+  // the last measurement (whose time may come after some of them: frames late after a stall).
+  struct Segment {
+    double t_s = 0.0;
+    Vec2 a_um_s2;
+  };
+  static constexpr std::size_t kSegments = 32;
+  bool model_ = false;
+  std::array<Segment, kSegments> segments_{};
+  std::size_t n_segments_ = 0;
+  double a_known_max_before_ = 0.0;  // the largest commanded before the last measurement
   EncoderOutput out_;
   std::array<std::uint64_t, kEncoderStatusCount> counts_{};
 };

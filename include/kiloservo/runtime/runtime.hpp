@@ -15,11 +15,28 @@
 // Latency per frame: buffer arrival → command, and exposure (middle) → command; a deadline miss
 // is a command later than one frame period after the exposure.
 //
-// Faults: no frame for `watchdog_periods` frame periods (the camera disappeared or stalled), the
-// source closing, an operator interrupt (the flag, e.g. from SIGINT) or a ServoLoop fault: the
-// controlled stop (the model brake, open loop) is commanded every frame period — from frames when
-// they come, from the host clock when not — until its forces are zero, and the run ends with the
-// reason in `stop_reason`.
+// Stalls and faults. The loop waits for each frame until `watchdog_periods` (2.5) frame periods
+// after the last one arrived. Then:
+//   - the controlled stop's brake is commanded at once (ServoLoop::hold: the model brake, open
+//     loop), and again every frame period from the host clock while no frame comes; the event
+//     counts as a camera stall. When the timed wait itself returned more than a period late, the
+//     loop thread was not running (a host or hypervisor stall): it counts as a loop stall too —
+//     the camera may be fine, but the stage went uncommanded either way, so it is braked alike;
+//   - frames back within `hold_s` (0.1 s): the first is measured through the encoder's aliasing
+//     guard, its prediction carrying the brake's commanded motion; re-acquired, the brake goes on
+//     to rest and servoing starts again from there (a new run-up), the stall counted as resumed.
+//     A prediction too uncertain for an unambiguous lattice match (a stall longer than ~5 periods
+//     with the default model error bound) is a fault: the stop goes on and the run ends, saying
+//     so ("could not re-acquire");
+//   - silence beyond `hold_s`: the camera disappeared; the stop goes on from the host clock until
+//     its forces are zero, and the run ends with that reason.
+// So a camera that disappears has the stage braking within three frame periods, and never
+// servoing again; a short stall costs a stop and a run-up, not the run. Frames that were queued
+// while the loop thread was stalled are processed in order (their commands late: deadline
+// misses). The source closing, an operator interrupt (the flag, e.g. from SIGINT) or a ServoLoop
+// fault: the controlled stop every frame period — from frames when they come, from the host
+// clock when not — until its forces are zero, and the run ends with the reason in `stop_reason`.
+// Every brake is in the log (status "hold" / the fault) and counted in the result.
 //
 // Real-time contract: run_runtime() sets up (allocates the ring and the report), then the loop
 // allocates nothing per frame (tests/runtime checks it).
@@ -43,7 +60,8 @@ struct RuntimeConfig {
   control::ClosedLoopConfig loop;  // scene (frame rate, exposure), stage, control, mode
   RealtimeSettings realtime;
   double duration_s = 10.0;
-  double watchdog_periods = 2.5;       // no frame for this long: the camera is gone (a stop)
+  double watchdog_periods = 2.5;       // no frame for this long: brake (a stall, see above)
+  double hold_s = 0.1;                 // silent longer: the camera disappeared (0: at once)
   double first_frame_timeout_s = 3.0;  // for the stream to settle
   int warmup_frames = 20;              // regular frames in a row before servoing starts
   std::size_t log_capacity = 16384;    // records in the ring
@@ -61,7 +79,12 @@ struct RuntimeResult {
   std::uint64_t frames_missed = 0;  // ids that never arrived
   std::uint64_t deadline_misses = 0;
   std::uint64_t log_dropped = 0;
-  double frame_rate_fps = 0.0;  // frame ids per second of exposure time
+  std::uint64_t camera_stalls = 0;   // watchdog expiries: the brake commanded
+  std::uint64_t loop_stalls = 0;     // of those or of late frames: the loop thread overslept
+  std::uint64_t stalls_resumed = 0;  // re-acquired and servoing again
+  std::uint64_t hold_ticks = 0;      // brake commands from the host clock (no frame)
+  double stall_ms_max = 0.0;         // longest silence that frames ended
+  double frame_rate_fps = 0.0;       // frame ids per second of exposure time
   LatencyFigures arrival_to_command, exposure_to_command, processing;
   std::vector<double> arrival_to_command_us, exposure_to_command_us;  // per logged frame
   RealtimeReport realtime;
