@@ -585,9 +585,8 @@ class EdgePass {
     const EdgeFitOptions options;
     EdgeLine line;
     line.points = static_cast<int>(n);
-    std::uint8_t* inlier = w_.inlier;
+    std::uint8_t* inlier = w_.inlier;  // set once a point is about to go
     float* res = w_.residual_f;
-    std::fill(inlier, inlier + n, std::uint8_t{1});
     if (n < 2) return line;
     const double dn = static_cast<double>(n);
     const double sj = dn * (dn - 1.0) / 2.0;
@@ -665,22 +664,53 @@ class EdgePass {
       float* middle = res + count / 2;
       std::nth_element(res, middle, res + count);
       const double gate = std::max(k * static_cast<double>(*middle), options.min_tolerance_px);
+      if (all) std::fill(inlier, inlier + n, std::uint8_t{1});
+      // The gate on every point, 4 at a time; the kept points' sums are every point's less the
+      // rejected ones' (a few), in doubles.
       bool changed = false;
-      double w = 0, s1 = 0, s2 = 0, t1 = 0, st = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        const std::uint8_t keep = std::abs(residual_at(i, d[i])) <= gate ? 1 : 0;
-        changed = changed || keep != inlier[i];
-        inlier[i] = keep;
-        const double x = static_cast<double>(i) * keep;
-        w += keep;
-        s1 += x;
-        s2 += x * static_cast<double>(i);
-        t1 += keep * static_cast<double>(d[i]);
-        st += x * static_cast<double>(d[i]);
+      double rw = 0, rs1 = 0, rs2 = 0, rt1 = 0, rst = 0;
+      const auto reject = [&](std::size_t i) {
+        const double x = static_cast<double>(i);
+        rw += 1.0;
+        rs1 += x;
+        rs2 += x * x;
+        rt1 += static_cast<double>(d[i]);
+        rst += x * static_cast<double>(d[i]);
+      };
+      {
+        const float a = static_cast<float>(line.c0 - line.c1 * line.s_ref);
+        const float b = static_cast<float>(line.c1);
+        const float g = static_cast<float>(gate);
+        const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(b), vg = _mm_set1_ps(g);
+        const __m128 magnitude = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 jv = _mm_setr_ps(0, 1, 2, 3);
+        std::size_t i = 0;
+        for (; i + 4 <= n; i += 4) {
+          const __m128 r = _mm_sub_ps(_mm_loadu_ps(d + i), _mm_add_ps(va, _mm_mul_ps(vb, jv)));
+          const int keep = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(r, magnitude), vg));
+          for (std::size_t l = 0; l < 4; ++l) {
+            const std::uint8_t flag = static_cast<std::uint8_t>((keep >> l) & 1);
+            changed = changed || flag != inlier[i + l];
+            inlier[i + l] = flag;
+          }
+          if (keep != 0xf) {
+            for (std::size_t l = 0; l < 4; ++l) {
+              if (((keep >> l) & 1) == 0) reject(i + l);
+            }
+          }
+          jv = _mm_add_ps(jv, _mm_set1_ps(4.0F));
+        }
+        for (; i < n; ++i) {
+          const float r = d[i] - (a + b * static_cast<float>(i));
+          const std::uint8_t flag = std::abs(r) <= g ? 1 : 0;
+          changed = changed || flag != inlier[i];
+          inlier[i] = flag;
+          if (flag == 0) reject(i);
+        }
       }
       if (!changed) break;
       all = false;
-      if (!solve(w, s1, s2, t1, st)) return line;
+      if (!solve(dn - rw, sj - rs1, sjj - rs2, sum_d - rt1, sum_jd - rst)) return line;
     }
     if (all) {
       line.rms_px = line.inliers > 2 ? std::sqrt(all_sum_sq / (line.inliers - 2)) : 0.0;

@@ -54,6 +54,7 @@ Error validate(const DetectorConfig& c) {
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
     : labelling_(max_width, max_height, std::max(4 * config.max_features, 4096)),
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
+      lines_(features_.size()),
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
       sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
@@ -261,6 +262,7 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
     feature.width_px = box.width;
     feature.height_px = box.height;
     feature.first_point = static_cast<std::uint32_t>(ws.point_count_);
+    std::array<EdgeLine, 4> lines{};
     if (config.method == Method::paper) {
       const PaperCentre paper = paper_centre(image, box);
       if (!paper.valid) {
@@ -279,6 +281,7 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
         ++ws.failed_fits_;
         continue;
       }
+      lines = fit.lines;
       const auto c = EdgeFitter::corners_of(fit);
       feature.centre_px = 0.25 * (c[0] + c[1] + c[2] + c[3]);
       feature.width_px = 0.5 * (norm(c[1] - c[0]) + norm(c[3] - c[2]));
@@ -307,6 +310,7 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
       }
     }
     feature.point_count = static_cast<std::uint32_t>(ws.point_count_) - feature.first_point;
+    ws.lines_[ws.feature_count_] = lines;
     ws.features_[ws.feature_count_++] = feature;
   }
   return status;

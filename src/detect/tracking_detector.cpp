@@ -120,15 +120,20 @@ struct TrackingAccess {
            centre.y - hy - margin >= -0.5 && centre.y + hy + margin <= image.height() - 0.5;
   }
 
+  // Squared distances: no square root per pair.
   static bool near_any(std::span<const Track> tracks, Vec2 p, double tolerance) noexcept {
+    const double limit = tolerance * tolerance;
     for (const Track& t : tracks) {
-      if (norm(t.centre_px - p) < tolerance) return true;
+      const Vec2 d = t.centre_px - p;
+      if (dot(d, d) < limit) return true;
     }
     return false;
   }
   static bool near_any(std::span<const Vec2> points, Vec2 p, double tolerance) noexcept {
+    const double limit = tolerance * tolerance;
     for (const Vec2& q : points) {
-      if (norm(q - p) < tolerance) return true;
+      const Vec2 d = q - p;
+      if (dot(d, d) < limit) return true;
     }
     return false;
   }
@@ -142,11 +147,23 @@ struct TrackingAccess {
     ws.feature_count_ = 0;
     ws.empty_count_ = 0;
     const double tolerance = 0.3 * std::min(norm(config.lattice_x_px), norm(config.lattice_y_px));
-    for (const Feature& f : ws.full_.features()) {
+    const auto features = ws.full_.features();
+    const auto lines = ws.full_.edge_lines();
+    for (std::size_t i = 0; i < features.size(); ++i) {
+      const Feature& f = features[i];
       if (ws.feature_count_ < ws.features_.size()) ws.features_[ws.feature_count_++] = f;
       Track track;
-      seed_lines(f, track.lines);
-      if (!refit(image, config, ws, track.lines, 3) || !refit(image, config, ws, track.lines, 1)) {
+      // Edge-fit's lines are the track; other methods' features are refitted from their centre,
+      // size and orientation.
+      const bool fitted_lines = std::all_of(lines[i].begin(), lines[i].end(),
+                                            [](const EdgeLine& l) { return l.valid(); });
+      if (fitted_lines) {
+        std::copy(lines[i].begin(), lines[i].end(), track.lines);
+      } else {
+        seed_lines(f, track.lines);
+      }
+      if (!fitted_lines && (!refit(image, config, ws, track.lines, 3) ||
+                            !refit(image, config, ws, track.lines, 1))) {
         // Not trackable: remembered as a site to skip, so that it does not look like one entering.
         if (ws.empty_count_ < ws.empty_sites_.size())
           ws.empty_sites_[ws.empty_count_++] = f.centre_px;

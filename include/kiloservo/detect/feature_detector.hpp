@@ -18,6 +18,7 @@
 // error: the list is empty and the status ok.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -26,6 +27,7 @@
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/edge_fit.hpp"
 #include "kiloservo/detect/labelling.hpp"
 #include "kiloservo/detect/otsu.hpp"
 
@@ -89,6 +91,11 @@ class DetectorWorkspace {
   [[nodiscard]] std::span<const Vec2> edge_points() const noexcept {
     return {points_.data(), point_count_};
   }
+  // edge_fit: each feature's four edge lines (top, bottom, left, right), in the order of
+  // features(); paper: lines that are not valid().
+  [[nodiscard]] std::span<const std::array<EdgeLine, 4>> edge_lines() const noexcept {
+    return {lines_.data(), feature_count_};
+  }
   [[nodiscard]] int threshold() const noexcept { return otsu_.threshold; }
   [[nodiscard]] Polarity polarity_used() const noexcept { return polarity_used_; }
   [[nodiscard]] const LabellingWorkspace& labelling() const noexcept { return labelling_; }
@@ -107,6 +114,7 @@ class DetectorWorkspace {
   OtsuResult otsu_;
   Polarity polarity_used_ = Polarity::bright;
   std::vector<Feature> features_;
+  std::vector<std::array<EdgeLine, 4>> lines_;
   std::size_t feature_count_ = 0;
   std::vector<Vec2> points_;
   std::size_t point_count_ = 0;

@@ -2,8 +2,9 @@
 // TrackingDetector: feature centres from windows around the predicted edges, with a full-frame
 // detection (feature_detector.hpp) whenever tracking cannot be trusted.
 //
-// After a full detection each feature becomes a track: its four edge lines, fitted by the same
-// area edge estimator as edge-fit (subpixel_edge.hpp, edge_fit.hpp). On the next frame the lines
+// After a full detection each feature becomes a track: its four edge lines, edge-fit's own (the
+// detector's edge_lines(); another method's features are refitted by the same area edge estimator,
+// subpixel_edge.hpp, edge_fit.hpp). On the next frame the lines
 // move by the predicted image shift (the encoder's prediction), and only the pixels of the edge
 // windows around them are read: one dense pass of edge points, robust lines, the centre from the
 // corners — no histogram, no labelling, no coarse search. A second pass re-centres the windows
