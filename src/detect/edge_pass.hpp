@@ -574,11 +574,12 @@ class EdgePass {
     line = out;
     return true;
 #else
-    (void)e, (void)line, (void)s_lo, (void)n, (void)b, (void)f, (void)keep_points;
+    (void)e, (void)line, (void)s_lo, (void)step, (void)n, (void)b, (void)f, (void)keep_points;
     return false;
 #endif
   }
 
+#if defined(__SSE2__)
   // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,
   // then twice the gate max(k·1.4826·MAD, tolerance) and a refit, stopping when nothing changes.
   EdgeLine robust_fit(const float* d, std::size_t n, double sum_d, double sum_jd) noexcept {
@@ -724,6 +725,7 @@ class EdgePass {
     line.rms_px = line.inliers > 2 ? std::sqrt(total / (line.inliers - 2)) : 0.0;
     return line;
   }
+#endif
 
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
