@@ -265,6 +265,13 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
         detail::normal_cdf((half.y - l.y) / sy) + detail::normal_cdf((half.y + l.y) / sy) - 1.0;
     return fx * fy;
   };
+  // Each pair of edges in the image: µm of product coordinate per px along its normal, the
+  // normal's direction cosines in pixel axes, and the travel along it over the exposure (px).
+  struct Edges {
+    double g, c, s, travel_px;
+  };
+  const Edges x_pair{gx, std::abs(a_inv.a) / gx, std::abs(a_inv.b) / gx, motion_um.x / gx};
+  const Edges y_pair{gy, std::abs(a_inv.c) / gy, std::abs(a_inv.d) / gy, motion_um.y / gy};
   const auto& nodes = pixel_rule_.nodes;
   const auto& weights = pixel_rule_.weights;
   for (int y = y0; y <= y1; ++y) {
@@ -278,6 +285,27 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
       if (ex < -settle || ey < -settle) continue;
       if (ex > settle && ey > settle) {
         row[x] += 1.0F;
+        continue;
+      }
+      if (k == 0.0 && (ex > settle || ey > settle)) {
+        // Away from the corners only one pair of parallel edges is within reach: without
+        // distortion they are straight, and each blurred half-plane's pixel integral is closed
+        // form (half_plane_pixel), at each node of the exposure.
+        const bool x_edges = ey > settle;
+        const Edges& e = x_edges ? x_pair : y_pair;
+        const double along = x_edges ? l.x : l.y;
+        const double half_size = x_edges ? half.x : half.y;
+        double value = 0.0;
+        const std::size_t times = moving ? rule.nodes.size() : 1;
+        for (std::size_t t = 0; t < times; ++t) {
+          const double shift = moving ? rule.nodes[t] * e.travel_px : 0.0;
+          const double at = along / e.g + shift;  // px from the centre line, at this node
+          const double inside = detail::half_plane_pixel(half_size / e.g - at, e.c, e.s, sigma) +
+                                detail::half_plane_pixel(half_size / e.g + at, e.c, e.s, sigma) -
+                                1.0;
+          value += (moving ? rule.weights[t] : 1.0) * inside;
+        }
+        row[x] += static_cast<float>(value);
         continue;
       }
       if (k != 0.0) {

@@ -141,6 +141,33 @@ TEST(IntervalProfile, EqualsTheDifferenceOfTheTwoMovingEdges) {
   }
 }
 
+TEST(HalfPlanePixel, EqualsTheDenseIntegralOverThePixel) {
+  // Midpoint rule on 600 × 600 sub-squares: its error is below 2·(h²/24)·max|Φ''|/σ².
+  constexpr int kN = 600;
+  for (double sigma : {0.0, 0.5, 1.5}) {
+    for (double degrees : {0.0, 0.004, 2.0, 30.0, 45.0, 93.0}) {
+      const double angle = degrees * 3.14159265358979323846 / 180.0;
+      const double nx = std::cos(angle), ny = std::sin(angle);
+      for (double d0 : {-1.7, -0.4, 0.0, 0.23, 0.9, 3.0}) {
+        double sum = 0.0;
+        for (int i = 0; i < kN; ++i) {
+          for (int j = 0; j < kN; ++j) {
+            const double x = -0.5 + (i + 0.5) / kN;
+            const double y = -0.5 + (j + 0.5) / kN;
+            const double d = d0 + nx * x + ny * y;
+            sum += sigma == 0.0 ? (d > 0.0 ? 1.0 : 0.0) : normal_cdf(d / sigma);
+          }
+        }
+        sum /= static_cast<double>(kN) * kN;
+        const double h = 1.0 / kN;
+        const double tolerance = sigma == 0.0 ? 2.0 * h : h * h / 12.0 * 0.25 / (sigma * sigma);
+        EXPECT_NEAR(half_plane_pixel(d0, std::abs(nx), std::abs(ny), sigma), sum, tolerance)
+            << "sigma " << sigma << " angle " << degrees << " d0 " << d0;
+      }
+    }
+  }
+}
+
 TEST(ProfileCache, FindsEachKeyOnceAndNeverCachesItsLastSlot) {
   ProfileCache cache(3, 8);
   const ProfileKey a{1.0, 2.0, 0.0, 0, 7};

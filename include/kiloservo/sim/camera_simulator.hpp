@@ -10,9 +10,12 @@
 // Pixel values are exact area integrals. For an axis-aligned lattice without distortion every
 // feature is separable: each pixel is the product of two closed-form 1-D profiles (see
 // detail/edge_profile.hpp), with motion along one axis also in closed form and diagonal motion
-// by Gauss–Legendre quadrature over the exposure. With rotation, skew or distortion each pixel
-// near an edge is integrated by tensor Gauss–Legendre quadrature (midpoint supersampling when
-// σ < 0.4 px) of the blurred pattern; pixels far from every edge are exact by classification.
+// by Gauss–Legendre quadrature over the exposure. With rotation or skew but no distortion, a
+// pixel within reach of one pair of parallel edges only is closed form too (the pixel square
+// projects onto the edge normal as a trapezoid: edge_profile.hpp's half_plane_pixel, per node of
+// the exposure). Pixels near a corner, and with distortion every pixel near an edge, are
+// integrated by tensor Gauss–Legendre quadrature (midpoint supersampling when σ < 0.4 px) of
+// the blurred pattern; pixels far from every edge are exact by classification.
 // The blurred pattern there is the product of the two edge-normal step profiles: exact for a
 // rectangle; with skew, exact along the edges and approximate within a blur radius of the
 // corners (edge-based centre estimates never use those pixels). With distortion the blur is

@@ -56,6 +56,22 @@ inline double moving_step_pixel(double u, double a, double s0, double s1, double
   return (g2(hi - s0, sigma) - g2(hi - s1, sigma) - g2(lo - s0, sigma) + g2(lo - s1, sigma)) / d;
 }
 
+// Pixel (a unit square)'s share of the blurred half-plane d > 0, where d is the signed distance
+// (px) to a straight edge: d0 at the pixel's centre, unit normal (±c, ±s) in pixel axes. The
+// square projects onto the normal as the convolution of two boxes of widths c and s, so the
+// integral is a second difference of g2 (a first difference of g1 when s or c vanishes).
+inline double half_plane_pixel(double d0, double c, double s, double sigma) noexcept {
+  const double wide = std::max(c, s);
+  const double narrow = std::min(c, s);
+  // Below 1e-4 the trapezoid is a box to ~1e-9, and the second difference would lose digits.
+  if (narrow < 1e-4) return (g1(d0 + 0.5 * wide, sigma) - g1(d0 - 0.5 * wide, sigma)) / wide;
+  const double outer = 0.5 * (wide + narrow);
+  const double inner = 0.5 * (wide - narrow);
+  return ((g2(d0 + outer, sigma) - g2(d0 + inner, sigma)) -
+          (g2(d0 - inner, sigma) - g2(d0 - outer, sigma))) /
+         (wide * narrow);
+}
+
 // The coverage of the interval [centre - half, centre + half], moving by `motion` over the
 // exposure (centred on mid-exposure), for pixels u = from .. to, written to out[u]: the
 // difference of the two edges' moving_step_pixel(), with each pixel boundary's antiderivative
