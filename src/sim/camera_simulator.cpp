@@ -259,10 +259,12 @@ void CameraSimulator::add_general_feature(Vec2 centre_um, Vec2 stage_um, Vec2 mo
   // Blurred indicator in feature-local product coordinates l (µm).
   auto blurred = [&](Vec2 l) {
     if (sigma <= 0.0) return (std::abs(l.x) < half.x && std::abs(l.y) < half.y) ? 1.0 : 0.0;
-    const double fx =
-        detail::normal_cdf((half.x - l.x) / sx) + detail::normal_cdf((half.x + l.x) / sx) - 1.0;
-    const double fy =
-        detail::normal_cdf((half.y - l.y) / sy) + detail::normal_cdf((half.y + l.y) / sy) - 1.0;
+    // Φ beyond the tail is 0 or 1 to 4e-11 (at a corner, two of the four edges are that far).
+    const auto cdf = [](double t) {
+      return t >= kTailSigmas ? 1.0 : (t <= -kTailSigmas ? 0.0 : detail::normal_cdf(t));
+    };
+    const double fx = cdf((half.x - l.x) / sx) + cdf((half.x + l.x) / sx) - 1.0;
+    const double fy = cdf((half.y - l.y) / sy) + cdf((half.y + l.y) / sy) - 1.0;
     return fx * fy;
   };
   // Each pair of edges in the image: µm of product coordinate per px along its normal, the
