@@ -45,6 +45,9 @@ inline PixelLine profile(ConstGrayView image, bool along_x, int s) noexcept {
   return {image.row(s), 1, 0, image.width() - 1};
 }
 
+// |v| of the moderate vectors between corners, without hypot()'s care for overflow.
+inline double length(Vec2 v) noexcept { return std::sqrt(dot(v, v)); }
+
 inline std::array<Vec2, 4> corners_of(const EdgeLine* l) noexcept {  // TL, TR, BL, BR
   return {intersect(l[kTop], l[kLeft]), intersect(l[kTop], l[kRight]),
           intersect(l[kBottom], l[kLeft]), intersect(l[kBottom], l[kRight])};
@@ -127,10 +130,11 @@ class EdgePass {
     for (std::size_t e = 0; e < 4; ++e) {
       if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
       const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
-      const double lo_end = std::max(ends[e][0] + m_, -1.0);
-      const double hi_end = std::min(ends[e][1] - m_, limit + 1.0);
-      const int s_lo = std::max(static_cast<int>(std::ceil(lo_end)), 0);
-      const int s_hi = std::min(static_cast<int>(std::floor(hi_end)), limit);
+      const double lo_end = std::clamp(ends[e][0] + m_, -1.0, limit + 1.0);
+      const double hi_end = std::clamp(ends[e][1] - m_, -1.0, limit + 1.0);
+      // ceil and floor of values clamped to the image (floor_int(), no library call).
+      const int s_lo = std::max(-floor_int(-lo_end), 0);
+      const int s_hi = std::min(floor_int(hi_end), limit);
       lo[e] = s_lo;
       hi[e] = s_hi;
       fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);

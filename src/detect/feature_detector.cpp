@@ -284,8 +284,8 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
       lines = fit.lines;
       const auto c = EdgeFitter::corners_of(fit);
       feature.centre_px = 0.25 * (c[0] + c[1] + c[2] + c[3]);
-      feature.width_px = 0.5 * (norm(c[1] - c[0]) + norm(c[3] - c[2]));
-      feature.height_px = 0.5 * (norm(c[2] - c[0]) + norm(c[3] - c[1]));
+      feature.width_px = 0.5 * (pass::length(c[1] - c[0]) + pass::length(c[3] - c[2]));
+      feature.height_px = 0.5 * (pass::length(c[2] - c[0]) + pass::length(c[3] - c[1]));
       const double angle =
           0.25 * (std::atan(fit.lines[kTop].c1) + std::atan(fit.lines[kBottom].c1) -
                   std::atan(fit.lines[kLeft].c1) - std::atan(fit.lines[kRight].c1));

@@ -89,8 +89,8 @@ struct TrackingAccess {
     const auto c = corners_of(lines);
     Feature f;
     f.centre_px = 0.25 * (c[0] + c[1] + c[2] + c[3]);
-    f.width_px = 0.5 * (norm(c[1] - c[0]) + norm(c[3] - c[2]));
-    f.height_px = 0.5 * (norm(c[2] - c[0]) + norm(c[3] - c[1]));
+    f.width_px = 0.5 * (pass::length(c[1] - c[0]) + pass::length(c[3] - c[2]));
+    f.height_px = 0.5 * (pass::length(c[2] - c[0]) + pass::length(c[3] - c[1]));
     const double angle = 0.25 * (std::atan(lines[kTop].c1) + std::atan(lines[kBottom].c1) -
                                  std::atan(lines[kLeft].c1) - std::atan(lines[kRight].c1));
     f.orientation_deg = angle * 180.0 / std::numbers::pi;
@@ -233,13 +233,17 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
       return A::full(image, config, ws, FallbackReason::fit_failed);
     }
     Feature f = A::feature_of(t.lines);
-    if (norm(f.centre_px - predicted) > config.recentre_px) {
+    const auto off_by_more = [&predicted](const Feature& g, double limit) {
+      const Vec2 d = g.centre_px - predicted;
+      return dot(d, d) > limit * limit;
+    };
+    if (off_by_more(f, config.recentre_px)) {
       if (!A::refit(image, config, ws, t.lines, 1)) {
         return A::full(image, config, ws, FallbackReason::fit_failed);
       }
       f = A::feature_of(t.lines);
     }
-    if (norm(f.centre_px - predicted) > config.max_shift_error_px) {
+    if (off_by_more(f, config.max_shift_error_px)) {
       return A::full(image, config, ws, FallbackReason::shift_error);
     }
     if (std::abs(f.width_px - old.width_px) > config.max_size_change_px ||
