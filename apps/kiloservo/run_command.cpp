@@ -236,6 +236,11 @@ int run_loop_job(const RunJob& job) {
     ac.id = virtual_camera->address();
     ac.offset_x_px = 0;
     ac.offset_y_px = 0;
+    // Aravis 0.8's fake camera answers no packet resend request (GVCP PACKETRESEND is not among
+    // its commands): none asked, and on loopback a frame's packets come together, so one that
+    // misses a packet is given up 0.3 ms after, not held 1.5 periods for a resend.
+    ac.packet_resend = false;
+    ac.frame_retention_s = 3e-4;
     auto a = camera::AravisCamera::open(ac);
     if (!a) return report(cmd, a.error());
     camera_text =
@@ -291,6 +296,10 @@ int run_loop_job(const RunJob& job) {
                                       std::to_string(ac.stream_fifo_priority));
   }
   const std::uint64_t kicks = virtual_camera ? virtual_camera->kicks() : 0;
+  camera::AravisCamera::StreamStatistics stream_stats;
+  if (auto* a = dynamic_cast<camera::AravisCamera*>(source.get()); a != nullptr) {
+    stream_stats = a->stream_statistics();
+  }
   source.reset();
   virtual_camera.reset();
   for (const auto& w : result->realtime.warnings) {
@@ -298,6 +307,9 @@ int run_loop_job(const RunJob& job) {
   }
   auto summary = summary_json(*result, j2, camera_text, rc.hold_s);
   if (job.camera == "virtual") summary["virtual_camera_kicks"] = kicks;
+  summary["packets_missing"] = stream_stats.missing_packets;
+  summary["packets_resent"] = stream_stats.resent_packets;
+  summary["packet_resend"] = ac.packet_resend;
   if (!job.report.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(job.report, ec);

@@ -166,10 +166,15 @@ Expected<void> AravisCamera::start() {
     if (m.stream == nullptr) return Error(name + ": cannot create the stream: " + take(e));
     if (ARV_IS_GV_STREAM(m.stream)) {
       // A frame with a missing packet is given up after 1.5 frame periods, not the default 100 ms:
-      // the loop predicts across it and must not wait. Resends are left to the camera's support.
-      const auto retention_us = static_cast<guint>(std::max(1000.0, 1.5 * m.period_s * 1e6));
+      // the loop predicts across it and must not wait (frame_retention_s, packet_resend).
+      const double retention_s =
+          m.config.frame_retention_s >= 0.0 ? m.config.frame_retention_s : 1.5 * m.period_s;
+      const auto retention_us = static_cast<guint>(std::max(100.0, retention_s * 1e6));
       g_object_set(m.stream, "frame-retention", retention_us, "packet-timeout",
-                   static_cast<guint>(std::max(500.0, 0.5 * m.period_s * 1e6)), nullptr);
+                   static_cast<guint>(std::max(500.0, 0.5 * m.period_s * 1e6)), "packet-resend",
+                   m.config.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS
+                                          : ARV_GV_STREAM_PACKET_RESEND_NEVER,
+                   nullptr);
     }
     const auto payload = static_cast<guint>(arv_camera_get_payload(m.camera, &e));
     if (e != nullptr) return Error(name + ": PayloadSize: " + take(e));
@@ -274,6 +279,23 @@ std::string AravisCamera::stream_warning() const {
          std::to_string(impl_->config.stream_fifo_priority) + " refused: " + std::strerror(e);
 }
 double AravisCamera::frame_period_s() const noexcept { return impl_->period_s; }
+
+AravisCamera::StreamStatistics AravisCamera::stream_statistics() const noexcept {
+  StreamStatistics st;
+  ArvStream* s = impl_->stream;
+  if (s == nullptr) return st;
+  const guint n = arv_stream_get_n_infos(s);
+  for (guint i = 0; i < n; ++i) {
+    const char* name = arv_stream_get_info_name(s, i);
+    if (name == nullptr || arv_stream_get_info_type(s, i) != G_TYPE_UINT64) continue;
+    const std::uint64_t v = arv_stream_get_info_uint64(s, i);
+    if (std::strcmp(name, "n_missing_packets") == 0) st.missing_packets = v;
+    if (std::strcmp(name, "n_resent_packets") == 0) st.resent_packets = v;
+    if (std::strcmp(name, "n_completed_buffers") == 0) st.completed = v;
+    if (std::strcmp(name, "n_failures") == 0) st.failures = v;
+  }
+  return st;
+}
 
 std::string AravisCamera::describe() const {
   const Impl& m = *impl_;

@@ -83,8 +83,8 @@ struct VirtualCamera::Impl {
   // runs every frame at 1000 fps, and that any preemption there widens), the difference wraps
   // and the thread sleeps the poll's 100 ms clamp, unless a GVCP packet wakes it. Seen here
   // about once in a few seconds. The kicker sends it a GVCP register read (the version register:
-  // no side effect) when no frame was rendered for 1.5 periods while streaming: the camera's
-  // frames resume within ~2 periods instead of 100 ms. Counted in kicks(); a real camera has
+  // no side effect) when no frame was rendered for 1.2 periods while streaming: the camera's
+  // frames resume within ~1.5 periods instead of 100 ms. Counted in kicks(); a real camera has
   // no such thread and needs none.
   void start_kicker(const std::string& address, int fifo_priority) {
     kick_socket = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
@@ -105,7 +105,7 @@ struct VirtualCamera::Impl {
       unsigned char sink[64];
       double last_kick_s = 0.0;
       while (!kicker_stop.load(std::memory_order_relaxed)) {
-        timespec ts{0, 500000};
+        timespec ts{0, 250000};
         nanosleep(&ts, nullptr);
         while (recv(kick_socket, sink, sizeof sink, MSG_DONTWAIT) > 0) {
         }
@@ -115,7 +115,8 @@ struct VirtualCamera::Impl {
                                       ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
                                       &period_us);
         const double period = 1e-6 * period_us, now = host_now_s();
-        if (last <= 0.0 || period <= 0.0 || now - last < 1.5 * period ||
+        // A kick that comes early only wakes the thread's poll, which polls on: harmless.
+        if (last <= 0.0 || period <= 0.0 || now - last < 1.2 * period ||
             now - last > 1.0 /* not streaming */ || now - last_kick_s < period) {
           continue;
         }
@@ -186,7 +187,12 @@ struct VirtualCamera::Impl {
     guint32 period_us = 0;
     arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
                                   &period_us);
-    const double wait_s = 1e-6 * period_us - owner->config_.render_margin_s;
+    // The slots are Aravis' grid on the real-time clock (multiples of the period); a fill that
+    // starts late (the thread woken late) waits for the next slot's margin only if it is ahead.
+    const auto now_us = static_cast<std::uint64_t>(g_get_real_time());
+    const double to_next_s =
+        period_us > 0 ? 1e-6 * static_cast<double>(period_us - now_us % period_us) : 0.0;
+    const double wait_s = to_next_s - owner->config_.render_margin_s;
     if (wait_s > 0.0 && wait_s < 0.1) {
       timespec ts{};
       clock_gettime(CLOCK_MONOTONIC, &ts);

@@ -275,7 +275,7 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
     return finish(EncoderStatus::bad_time);
   }
   const Vec2 predicted = predict_um(t_s);
-  const Vec2 previous_before = previous_um_;
+  const double frame_dt = t_s - previous_t_s_;
   previous_t_s_ = t_s;
   previous_um_ = predicted;
   out_.position_um = predicted;
@@ -289,8 +289,11 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
   // The plausible prediction error per axis.
   Vec2 plausible = config_.max_motion_fraction * pitch_um_;
   if (velocity_known_) {
-    // The predicted motion since the previous frame (with the commanded motion, if given).
-    const Vec2 motion = predicted - previous_before;
+    // The predicted motion per frame: the velocity over one frame interval (the shorter of this
+    // one and the last measured one: after frames that did not arrive, the gap is not a frame;
+    // what the gap risks, the uncertainty check below bounds).
+    const double dt = last_dt_s_ > 0.0 ? std::min(frame_dt, last_dt_s_) : frame_dt;
+    const Vec2 motion = dt * predict_velocity_um_s(t_s);
     if (std::abs(motion.x) > config_.max_motion_fraction * pitch_um_.x ||
         std::abs(motion.y) > config_.max_motion_fraction * pitch_um_.y) {
       return latch(EncoderStatus::overspeed);

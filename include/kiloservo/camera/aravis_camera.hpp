@@ -25,6 +25,9 @@
 // latency is a lower bound by the transport's jitter. A TruthSource (the virtual camera) gives
 // the exact one.
 //
+// Missing packets: with packet_resend, Aravis asks the camera to resend them (GVCP PACKETRESEND)
+// within the frame retention; stream_statistics() counts missing and resent packets.
+//
 // The stream uses plain UDP sockets, not Aravis' packet-socket ring (whose block retire timeout
 // delays frames by milliseconds). With stream_fifo_priority the receiving thread runs SCHED_FIFO
 // (set from its own start-up callback); a refusal is a warning in start_warnings().
@@ -46,6 +49,13 @@ struct AravisConfig {
   int packet_size_bytes = 0;  // 0: keep the camera's
   int buffers = 32;
   int stream_fifo_priority = 0;  // >0: Aravis' receiving thread at this SCHED_FIFO priority
+  // GVSP packet resend requests for missing packets (GigE Vision only). Off for a camera that
+  // cannot resend: Aravis 0.8's fake camera (the virtual camera) answers none.
+  bool packet_resend = true;
+  // How long a frame with missing packets is held for them before it is given up (incomplete).
+  // Negative: 1.5 frame periods (room for one resend round trip); on loopback without resend,
+  // a fraction of a period (the packets of a frame come within ~0.1 ms).
+  double frame_retention_s = -1.0;
 };
 
 class AravisCamera final : public FrameSource {
@@ -66,6 +76,11 @@ class AravisCamera final : public FrameSource {
   [[nodiscard]] std::string describe() const;
   // What the receiving thread could not get (filled once streaming started).
   [[nodiscard]] std::string stream_warning() const;
+  // Aravis' stream counters: packets missing, resent, frames completed / failed.
+  struct StreamStatistics {
+    std::uint64_t missing_packets = 0, resent_packets = 0, completed = 0, failures = 0;
+  };
+  [[nodiscard]] StreamStatistics stream_statistics() const noexcept;
 
   struct Impl;
 

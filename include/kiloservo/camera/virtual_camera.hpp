@@ -24,7 +24,7 @@
 // GVSP packet dropped with that probability).
 //
 // A kicker thread wakes the fake camera's thread with a GVCP register read when no frame was
-// rendered for 1.5 periods: Aravis 0.8's thread otherwise oversleeps 100 ms now and then (an
+// rendered for 1.2 periods: Aravis 0.8's thread otherwise oversleeps 100 ms now and then (an
 // unsigned wrap in its poll timeout; see virtual_camera.cpp). kicks() counts them.
 #pragma once
 

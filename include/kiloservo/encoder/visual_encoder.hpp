@@ -18,9 +18,10 @@
 // The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
 // site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
 // faulted (latched) until home(), whenever that could happen:
-//   overspeed            the predicted motion since the previous frame exceeds
-//                        `max_motion_fraction` (0.45) of a pitch on an axis: the next frames are
-//                        too close to the ambiguity;
+//   overspeed            the predicted motion per frame (the predicted velocity over the shorter
+//                        of this frame interval and the last measured one: a gap of frames that
+//                        did not arrive is not one frame) exceeds `max_motion_fraction` (0.45) of
+//                        a pitch on an axis: the next frames are too close to the ambiguity;
 //   prediction_uncertain the prediction's uncertainty, a_max·τ(τ + dt)/2 + noise (τ the time
 //                        since the last measurement, a_max `max_acceleration_um_s2`), exceeds
 //                        `max_uncertainty_fraction` (0.4) of a pitch (features lost too long);
