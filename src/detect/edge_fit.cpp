@@ -196,10 +196,4 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
   return line;
 }
 
-Vec2 intersect(const EdgeLine& h, const EdgeLine& v) noexcept {
-  // y = h.c0 + h.c1 (x - h.s_ref),  x = v.c0 + v.c1 (y - v.s_ref)
-  const double x = (v.c0 + v.c1 * (h.c0 - h.c1 * h.s_ref - v.s_ref)) / (1.0 - h.c1 * v.c1);
-  return {x, h.at(x)};
-}
-
 }  // namespace kiloservo::detect

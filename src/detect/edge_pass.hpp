@@ -389,16 +389,8 @@ class EdgePass {
     // u0 = floor(t - h + ½) and w0 = u0 + 1 - (t - h + ½) lies in (0, 1]; t steps linearly.
     const double x_first = line.at(s_lo) - h_ + 0.5;
     const double x_step = line.c1 * step;
-    for (int i = 0; i < count; ++i, q += along) {
-      const double x = x_first + x_step * i;
-      const int u0 = static_cast<int>(x);  // positive (checked by the caller)
-      const std::uint8_t* p = q + u0 * across;
-      int inner = p[o1];
-      if (m == 4) {
-        inner += p[o2] + p[3 * across];
-      } else {
-        for (int u = 2; u < m; ++u) inner += p[u * across];
-      }
+    // One profile: `inner` sums the pixels u0 + 1 .. u0 + m - 1.
+    const auto profile_at = [&](int i, const std::uint8_t* p, int inner, double x, int u0) {
       const int final_px = p[om];
       g0[i] = p[0] - final_px;
       g1[i] = inner + final_px;
@@ -409,6 +401,33 @@ class EdgePass {
       low_moment += static_cast<std::int64_t>(i) * low;
       high_sum += high;
       high_moment += static_cast<std::int64_t>(i) * high;
+    };
+    if (m == 4 && across == 1) {
+      // The usual left or right edge: a row's 9 bytes at fixed offsets.
+      for (int i = 0; i < count; ++i, q += along) {
+        const double x = x_first + x_step * i;
+        const int u0 = static_cast<int>(x);  // positive (checked by the caller)
+        const std::uint8_t* p = q + u0;
+        const int final_px = p[4];
+        g0[i] = p[0] - final_px;
+        g1[i] = p[1] + p[2] + p[3] + final_px;
+        w0[i] = static_cast<float>((u0 + 1) - x);
+        const std::int32_t low = p[-1] + p[-2];
+        const std::int32_t high = p[5] + p[6];
+        low_sum += low;
+        low_moment += static_cast<std::int64_t>(i) * low;
+        high_sum += high;
+        high_moment += static_cast<std::int64_t>(i) * high;
+      }
+    } else {
+      for (int i = 0; i < count; ++i, q += along) {
+        const double x = x_first + x_step * i;
+        const int u0 = static_cast<int>(x);
+        const std::uint8_t* p = q + u0 * across;
+        int inner = 0;
+        for (int u = 1; u < m; ++u) inner += p[u * across];
+        profile_at(i, p, inner, x, u0);
+      }
     }
     const std::int64_t c = count;
     const std::int64_t a = s_lo;

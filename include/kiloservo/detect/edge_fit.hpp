@@ -50,6 +50,10 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
                        const LineSums* all_sums = nullptr) noexcept;
 
 // The crossing of a horizontal-ish edge y = h(x) and a vertical-ish edge x = v(y).
-Vec2 intersect(const EdgeLine& horizontal, const EdgeLine& vertical) noexcept;
+inline Vec2 intersect(const EdgeLine& h, const EdgeLine& v) noexcept {
+  // y = h.c0 + h.c1 (x - h.s_ref),  x = v.c0 + v.c1 (y - v.s_ref)
+  const double x = (v.c0 + v.c1 * (h.c0 - h.c1 * h.s_ref - v.s_ref)) / (1.0 - h.c1 * v.c1);
+  return {x, h.at(x)};
+}
 
 }  // namespace kiloservo::detect
