@@ -37,7 +37,8 @@ Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwa
       *v[i] = 0.0;
       continue;
     }
-    const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / dt_s), vel);
+    const double a =
+        -std::copysign(dt_s > 0.0 ? std::min(decel_m_s2, std::abs(vel) / dt_s) : decel_m_s2, vel);
     // Friction already brakes: the motor adds only what the deceleration needs beyond it.
     const double friction = m[i]->viscous_n_s_per_m * vel + m[i]->coulomb_n * std::tanh(vel / 5e-5);
     double force = m[i]->mass_kg * a + friction;
@@ -131,6 +132,8 @@ void ServoLoop::reset() noexcept {
   stop_active_ = false;
   holding_ = false;
   stop_velocity_um_s_ = hold_velocity_um_s_ = {};
+  command_from_s_ = -std::numeric_limits<double>::infinity();
+  brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
   holds_ = resumed_ = 0;
   faults_ = 0;
   steps_seen_ = 0;
@@ -222,6 +225,7 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
     stop_active_ = true;
     // Braking already (a hold): the brake goes on from where it is, not from the old velocity.
     const Vec2 v = holding_ ? hold_velocity_um_s_ : last_velocity_um_s_;
+    if (!holding_) brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
     holding_ = false;
     stop_velocity_um_s_ = finite(v) ? v : Vec2{};
     ++faults_;
@@ -232,17 +236,29 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
   }
   if (stop_active_) {
     out_.force_n =
-        stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+        stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
     out_.status = fault != nullptr ? fault : "stopped";
   }
   last_t_s_ = t;
   // The motion this force commands from when it acts on: the encoder's prediction includes it.
+  // Never before the previous command (a frame handled late, after a stall's brake commands, is
+  // commanded now, not at its own time).
   const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
   if (finite(v) && finite(out_.force_n)) {
+    command_from_s_ = std::max(command_from_s_, t + delay_s_);
     encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
                                 model_acceleration(out_.force_n.y, v.y, my_)},
-                               t + delay_s_);
+                               command_from_s_);
   }
+}
+
+// The brake's open-loop model steps by the time since its last command (frames handled in a
+// burst after a stall are not periods of braking; one handled late, with an earlier time, none).
+double ServoLoop::brake_dt(double t) noexcept {
+  double dt = period_s_;
+  if (std::isfinite(brake_t_s_)) dt = std::clamp(t - brake_t_s_, 0.0, 2.0 * period_s_);
+  brake_t_s_ = std::isfinite(brake_t_s_) ? std::max(brake_t_s_, t) : t;
+  return dt;
 }
 
 void ServoLoop::resume() noexcept {
@@ -267,6 +283,8 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   }
   if (!holding_) {
     holding_ = true;
+    hold_resynced_ = false;
+    brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
     ++holds_;
     const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
     hold_velocity_um_s_ = finite(v) ? v : Vec2{};
@@ -276,7 +294,7 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   const char* fault = finite(predicted) ? nullptr : "non-finite";
   if (fault == nullptr) {
     out_.force_n =
-        stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+        stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
     out_.status = "hold";
   }
   finish(fault, t);
@@ -309,10 +327,15 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   last_meas_um_ = eo.position_um;
   last_velocity_um_s_ = eo.velocity_um_s;
   if (holding_ && !stop_active_ && fault == nullptr) {
-    // Frames are back and the position re-acquired: brake on to rest, then servo from there.
+    // Frames are back and the position re-acquired: brake on to rest (from the velocity measured
+    // at the first frame back, then open loop as the controlled stop), then servo from there.
+    if (!hold_resynced_ && enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
+      hold_velocity_um_s_ = eo.velocity_um_s;
+      hold_resynced_ = true;
+    }
     if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
       out_.force_n =
-          stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, period_s_);
+          stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
       out_.status = "hold";
       finish(nullptr, t);
       return ServoStatus::kServoing;

@@ -167,6 +167,7 @@ class ServoLoop {
   void servo(Vec2 meas, double t_s, bool measured, const char*& fault) noexcept;
   void finish(const char* fault, double t_s) noexcept;
   void resume() noexcept;
+  double brake_dt(double t_s) noexcept;
 
   ClosedLoopConfig config_;
   std::optional<calib::TelecentricCamera> camera_;
@@ -182,9 +183,11 @@ class ServoLoop {
   double last_t_s_ = 0.0;
   Vec2 last_meas_um_, last_velocity_um_s_;
   int coast_frames_ = 0, skipped_in_row_ = 0;
-  bool started_ = false, stop_active_ = false, holding_ = false;
+  bool started_ = false, stop_active_ = false, holding_ = false, hold_resynced_ = false;
   Vec2 stop_velocity_um_s_, hold_velocity_um_s_;
   std::uint64_t holds_ = 0, resumed_ = 0;
+  double command_from_s_ = 0.0;  // when the last force command acts from
+  double brake_t_s_ = 0.0;       // the brake's last command (NaN: none yet)
   std::uint64_t faults_ = 0, steps_seen_ = 0;
   const char* first_fault_ = nullptr;
   double first_fault_t_s_ = 0.0;
