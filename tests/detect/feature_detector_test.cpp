@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <vector>
 
 #include "allocation_counter.hpp"
@@ -219,6 +220,49 @@ TEST(FeatureDetector, RejectsDustAndMergedFeatures) {
     EXPECT_GT(norm(f.centre_px - b), 5.0);
   }
   EXPECT_GE(ws.rejected_size(), 1);
+}
+
+// A defect on an edge moves a few edge points by about a pixel; the robust line fit drops them, on
+// a top edge (columns) and on a left edge (rows) alike: the feature's centre hardly moves, where
+// keeping the points would move it by several hundredths of a pixel.
+TEST(FeatureDetector, EdgeDefectsAreOutliersOfTheEdgeLine) {
+  const Rendered clean = render(sim::SceneConfig{});
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, clean.image.width(), clean.image.height());
+  ASSERT_EQ(detect(clean.image.view(), config, ws), DetectStatus::ok);
+  const auto nearest = [](std::span<const Feature> found, Vec2 p) {
+    const Feature* best = nullptr;
+    for (const Feature& f : found) {
+      if (best == nullptr || norm(f.centre_px - p) < norm(best->centre_px - p)) best = &f;
+    }
+    return best;
+  };
+  const Vec2 t = clean.truth[3].centre_px;
+  const Feature* before = nearest(ws.features(), t);
+  ASSERT_NE(before, nullptr);
+  const Vec2 centre_before = before->centre_px;
+  const double half_w = 0.5 * before->width_px, half_h = 0.5 * before->height_px;
+  Rendered r = render(sim::SceneConfig{});
+  const GrayView v = r.image.view();
+  const auto substrate = v(static_cast<int>(t.x), 2);
+  // Three columns of the top edge and two rows of the left edge dimmed to the substrate just
+  // inside the feature: those profiles see the edge about a pixel inside.
+  const int top = static_cast<int>(std::lround(t.y - half_h));
+  const int left = static_cast<int>(std::lround(t.x - half_w));
+  for (int k = 0; k < 3; ++k) {
+    v(static_cast<int>(t.x) - 10 + k, top) = substrate;
+    v(static_cast<int>(t.x) - 10 + k, top + 1) = substrate;
+  }
+  for (int k = 0; k < 2; ++k) {
+    v(left, static_cast<int>(t.y) - 2 + k) = substrate;
+    v(left + 1, static_cast<int>(t.y) - 2 + k) = substrate;
+  }
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  const Feature* after = nearest(ws.features(), t);
+  ASSERT_NE(after, nullptr);
+  EXPECT_LT(std::abs(after->centre_px.x - centre_before.x), 0.005);
+  EXPECT_LT(std::abs(after->centre_px.y - centre_before.y), 0.005);
+  EXPECT_LT(after->quality_px, 0.1);
 }
 
 TEST(FeatureDetector, RefusesEmptyAndOnePixelImages) {
