@@ -79,41 +79,50 @@ __attribute__((target("avx2"))) void digitise_row_avx2(const DigitiseRow& p, con
   for (; x + 8 <= width; x += 8) {
     const __m256 c = _mm256_loadu_ps(cov + x);
     const __m256i u = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bits + x));
-    // The general pixel, as pixel() computes it.
-    __m256 grey = _mm256_add_ps(background, _mm256_mul_ps(contrast, c));
-    if (shade != nullptr) grey = _mm256_mul_ps(grey, _mm256_loadu_ps(shade + x));
-    const __m256 sigma =
-        shot_noise
-            ? _mm256_sqrt_ps(_mm256_add_ps(read2, _mm256_mul_ps(_mm256_max_ps(grey, zero), shot)))
-            : read;
-    const __m256i bin = _mm256_srli_epi32(u, 32 - NormalSampler::kBinBits);
-    const __m256 inside = _mm256_add_ps(
-        _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(u, mantissa)), scale), offset);
-    const __m256 q = _mm256_i32gather_ps(table, bin, 8);
-    const __m256 dq = _mm256_i32gather_ps(table + 1, bin, 8);
-    const __m256 z = _mm256_add_ps(q, _mm256_mul_ps(dq, inside));
-    __m256 v = _mm256_add_ps(_mm256_add_ps(grey, _mm256_mul_ps(sigma, z)), half);
-    v = _mm256_min_ps(_mm256_max_ps(v, zero), top);
-    __m256i level = _mm256_cvttps_epi32(v);
-    int general = 0xFF;
-    int resolve = 0;  // lanes pixel() must redo: tails, straddling cells
+    // Which lanes are uniform (substrate, interior) and which general.
+    __m256 is_substrate = zero;
+    __m256 is_interior = zero;
+    int substrate = 0;
+    int interior = 0;
     if (shade == nullptr) {
+      is_substrate = _mm256_cmp_ps(c, low_edge, _CMP_LE_OQ);
+      is_interior = _mm256_cmp_ps(c, high_edge, _CMP_GE_OQ);
+      substrate = _mm256_movemask_ps(is_substrate);
+      interior = _mm256_movemask_ps(is_interior);
+    }
+    const int general = 0xFF & ~(substrate | interior);
+    int resolve = 0;  // lanes pixel() must redo: tails, straddling cells
+    __m256i level = _mm256_setzero_si256();
+    if (general != 0) {
+      // The general pixel, as pixel() computes it (in every lane; the uniform ones are replaced).
+      __m256 grey = _mm256_add_ps(background, _mm256_mul_ps(contrast, c));
+      if (shade != nullptr) grey = _mm256_mul_ps(grey, _mm256_loadu_ps(shade + x));
+      const __m256 sigma =
+          shot_noise
+              ? _mm256_sqrt_ps(_mm256_add_ps(read2, _mm256_mul_ps(_mm256_max_ps(grey, zero), shot)))
+              : read;
+      const __m256i bin = _mm256_srli_epi32(u, 32 - NormalSampler::kBinBits);
+      const __m256 inside = _mm256_add_ps(
+          _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(u, mantissa)), scale), offset);
+      const __m256 q = _mm256_i32gather_ps(table, bin, 8);
+      const __m256 dq = _mm256_i32gather_ps(table + 1, bin, 8);
+      const __m256 z = _mm256_add_ps(q, _mm256_mul_ps(dq, inside));
+      __m256 v = _mm256_add_ps(_mm256_add_ps(grey, _mm256_mul_ps(sigma, z)), half);
+      v = _mm256_min_ps(_mm256_max_ps(v, zero), top);
+      level = _mm256_cvttps_epi32(v);
+      const __m256i tail = _mm256_or_si256(_mm256_cmpeq_epi32(bin, _mm256_setzero_si256()),
+                                           _mm256_cmpeq_epi32(bin, last_bin));
+      resolve |= _mm256_movemask_ps(_mm256_castsi256_ps(tail)) & general;
+    }
+    if ((substrate | interior) != 0) {
       const __m256i cell_index = _mm256_srli_epi32(u, LevelSampler::kCellBits);
-      const __m256 is_substrate = _mm256_cmp_ps(c, low_edge, _CMP_LE_OQ);
-      const __m256 is_interior = _mm256_cmp_ps(c, high_edge, _CMP_GE_OQ);
-      const int substrate = _mm256_movemask_ps(is_substrate);
-      const int interior = _mm256_movemask_ps(is_interior);
       if (substrate != 0) {
         resolve |= take_levels(p.substrate, cell_index, is_substrate, level) & substrate;
       }
       if (interior != 0) {
         resolve |= take_levels(p.interior, cell_index, is_interior, level) & interior;
       }
-      general &= ~(substrate | interior);
     }
-    const __m256i tail = _mm256_or_si256(_mm256_cmpeq_epi32(bin, _mm256_setzero_si256()),
-                                         _mm256_cmpeq_epi32(bin, last_bin));
-    resolve |= _mm256_movemask_ps(_mm256_castsi256_ps(tail)) & general;
     if (resolve != 0) {
       alignas(32) std::int32_t lanes[8];
       _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), level);
