@@ -101,18 +101,15 @@ __attribute__((always_inline)) inline void fill_lanes(std::uint64_t (&s)[4][4], 
     s0 ^= s3;
     s2 ^= t;
     s3 = (s3 << 45) | (s3 >> 19);
-    // The high words of the four lanes, then the low ones.
-    using U32x4 = std::uint32_t __attribute__((vector_size(16)));
-    const U32x4 high = __builtin_convertvector(result >> 32, U32x4);
-    const U32x4 low = __builtin_convertvector(result, U32x4);
+    // The high words of the four lanes, then the low ones (one permutation of the 32-bit words).
+    using U32x8 = std::uint32_t __attribute__((vector_size(32)));
+    U32x8 halves;
+    __builtin_memcpy(&halves, &result, sizeof halves);
+    const U32x8 words = __builtin_shufflevector(halves, halves, 1, 3, 5, 7, 0, 2, 4, 6);
     if (n - i >= 8) {
-      __builtin_memcpy(out + i, &high, sizeof high);
-      __builtin_memcpy(out + i + 4, &low, sizeof low);
+      __builtin_memcpy(out + i, &words, sizeof words);
       continue;
     }
-    std::uint32_t words[8];
-    __builtin_memcpy(words, &high, sizeof high);
-    __builtin_memcpy(words + 4, &low, sizeof low);
     for (std::size_t k = 0; k < n - i; ++k) out[i + k] = words[k];
   }
   __builtin_memcpy(s[0], &s0, sizeof s0);
