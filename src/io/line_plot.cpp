@@ -95,14 +95,14 @@ void render(const LinePlot& plot) {
     }
     const auto [y_min, y_max] = padded(y_lo, y_hi, 0.06);
     const double vp_top = top - height * static_cast<double>(p);
-    plvpor(0.1, 0.97, vp_top - height + 0.045, vp_top - 0.01);
+    plvpor(0.12, 0.97, vp_top - height + 0.045, vp_top - 0.01);  // room for 5-digit ticks
     plwind(x_min, x_max, y_min, y_max);
     plcol0(kBlack);
     pllsty(1);
     plwidth(1.0);
     const bool last = p + 1 == plot.panels.size();
     plbox(last ? "bcnstg" : "bcstg", 0.0, 0, "bcnstvg", 0.0, 0);
-    plmtex("l", 4.2, 0.5, 0.5, panel.y_label.c_str());
+    plmtex("l", 5.4, 0.5, 0.5, panel.y_label.c_str());
     if (last) plmtex("b", 2.8, 0.5, 0.5, plot.x_label.c_str());
     if (p == 0) plmtex("t", 1.2, 0.5, 0.5, plot.title.c_str());
 
