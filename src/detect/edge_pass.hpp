@@ -119,6 +119,7 @@ class EdgePass {
   // `keep_points`: leave every edge's points (s, t) in the scratch (else only the lines count).
   bool run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
            std::array<int, 4>& count, bool keep_points = true) noexcept {
+    bordered_ = false;
     const std::array<Vec2, 4> c = corners_of(lines);
     const double ends[4][2] = {
         {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
@@ -214,6 +215,10 @@ class EdgePass {
     }
     return true;
   }
+
+  // Whether the last run() measured an edge profile by profile (windows or level pixels beyond
+  // the image border): there the shrunk windows make the positions depend on the input line.
+  [[nodiscard]] bool bordered() const noexcept { return bordered_; }
 
  private:
   // The fast path: a top or bottom edge, every column, windows of a whole number m of pixels and
@@ -753,6 +758,7 @@ class EdgePass {
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
                     std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
+    bordered_ = true;
     const bool along_x = kAlongX[e];
     const bool after = kFeatureAfter[e];
     const int away = after ? -1 : 1;  // towards the substrate along t
@@ -1182,6 +1188,7 @@ class EdgePass {
   std::array<bool, 4> packed_{};
   std::array<int, 4> run_count_{};  // the fast path's window runs per edge
   std::array<bool, 4> columns_{};   // the fast path by columns (else profile by profile)
+  bool bordered_ = false;           // general_edge() ran in the last run()
 };
 
 }  // namespace kiloservo::detect::pass

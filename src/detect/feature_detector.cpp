@@ -83,6 +83,11 @@ enum { kTop = 0, kBottom = 1, kLeft = 2, kRight = 3 };
 
 using pass::profile;
 
+// A corner shift of the dense pass beyond which its windows are re-centred and it runs again.
+// Measured with detect_accuracy: 0.1 px keeps every scene's figures of the sparse re-centring
+// pass (0.25 px already lets the vignetting RMS grow by 1e-4 px).
+constexpr double kRecentrePx = 0.1;
+
 struct FeatureFit {
   std::array<EdgeLine, 4> lines;
   std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
@@ -95,6 +100,7 @@ class EdgeFitter {
              bool brighter, const pass::Scratch& scratch) noexcept
       : image_(image),
         global_(global),
+        reach_(static_cast<int>(std::ceil(config.edge_window_px)) + 4),
         brighter_(brighter),
         scratch_(scratch),
         pass_(image, config.edge_window_px, config.corner_margin_px, scratch) {}
@@ -136,6 +142,28 @@ class EdgeFitter {
     return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, keep_points);
   }
 
+  // The edge points and lines from the coarse lines. A feature whose windows or level pixels
+  // may reach the image border gets a sparse pass first that re-centres the windows (the border's
+  // shrunk windows make the positions depend on the window centre, and the dense pass from the
+  // coarse lines is measurably worse there: detect_accuracy, rotation -2°). Elsewhere the dense
+  // pass starts from the coarse lines and runs again from its own where a corner moved by more
+  // than kRecentrePx.
+  bool measure(const Box& box, FeatureFit& fit) noexcept {
+    const bool near_border = box.x < reach_ || box.y < reach_ ||
+                             box.x + box.width + reach_ > image_.width() ||
+                             box.y + box.height + reach_ > image_.height();
+    if (near_border) return refine(fit, 3, false) && refine(fit, 1, true);
+    const std::array<Vec2, 4> before = corners_of(fit);
+    if (!refine(fit, 1, true)) return false;
+    const std::array<Vec2, 4> after = corners_of(fit);
+    bool again = pass_.bordered();
+    for (std::size_t q = 0; q < 4 && !again; ++q) {
+      const Vec2 moved = after[q] - before[q];
+      again = dot(moved, moved) > kRecentrePx * kRecentrePx;
+    }
+    return !again || refine(fit, 1, true);
+  }
+
   static std::array<Vec2, 4> corners_of(const FeatureFit& fit) noexcept {
     return pass::corners_of(fit.lines.data());
   }
@@ -146,6 +174,7 @@ class EdgeFitter {
  private:
   ConstGrayView image_;
   pass::Levels global_;
+  int reach_;  // px from a box to the farthest level pixel of a coarse line's window
   bool brighter_;
   pass::Scratch scratch_;
   pass::EdgePass pass_;
@@ -275,9 +304,7 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
       }
     } else {
       FeatureFit fit;
-      // A sparse pass re-centres the windows on the edges; the dense pass measures them.
-      if (!fitter.coarse(box, fit) || !fitter.refine(fit, 3, false) ||
-          !fitter.refine(fit, 1, true)) {
+      if (!fitter.coarse(box, fit) || !fitter.measure(box, fit)) {
         ++ws.failed_fits_;
         continue;
       }
