@@ -91,7 +91,7 @@ void VisualEncoder::home(Vec2 position_um) noexcept {
   home_velocity_known_ = false;
   model_ = false;
   n_segments_ = 0;
-  a_known_max_before_ = 0.0;
+  a_known_max_before_ = {};
 }
 
 void VisualEncoder::home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
@@ -129,11 +129,12 @@ void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept 
 void VisualEncoder::restart_known_motion(double t_s) noexcept {
   // last_t_s_ is now t_s: what was commanded before it is history, but the one acting at t_s and
   // any later ones stay.
-  double before = 0.0;
+  Vec2 before;
   std::size_t first = 0;
   while (first + 1 < n_segments_ && segments_[first + 1].t_s <= t_s) ++first;
   for (std::size_t i = 0; i < n_segments_; ++i) {
-    before = std::max({before, std::abs(segments_[i].a_um_s2.x), std::abs(segments_[i].a_um_s2.y)});
+    before = {std::max(before.x, std::abs(segments_[i].a_um_s2.x)),
+              std::max(before.y, std::abs(segments_[i].a_um_s2.y))};
   }
   a_known_max_before_ = before;
   for (std::size_t i = first; i < n_segments_; ++i) segments_[i - first] = segments_[i];
@@ -155,16 +156,22 @@ Vec2 VisualEncoder::predict_velocity_um_s(double t_s) const noexcept {
   return velocity_um_s_ + dv;
 }
 
-double VisualEncoder::uncertainty_um(double t_s) const noexcept {
-  if (!referenced_ || !velocity_known_) return std::numeric_limits<double>::infinity();
-  double known = a_known_max_before_;
+Vec2 VisualEncoder::uncertainty_um(double t_s) const noexcept {
+  constexpr double kInfinity = std::numeric_limits<double>::infinity();
+  if (!referenced_ || !velocity_known_) return {kInfinity, kInfinity};
+  Vec2 known = a_known_max_before_;
   for (std::size_t i = 0; i < n_segments_; ++i) {
-    known = std::max({known, std::abs(segments_[i].a_um_s2.x), std::abs(segments_[i].a_um_s2.y)});
+    known = {std::max(known.x, std::abs(segments_[i].a_um_s2.x)),
+             std::max(known.y, std::abs(segments_[i].a_um_s2.y))};
   }
-  const double a = model_ ? config_.model_error_um_s2 + config_.model_error_fraction * known
-                          : config_.max_acceleration_um_s2;
   const double tau = t_s - last_t_s_;
-  return 0.5 * a * tau * (tau + last_dt_s_) + config_.position_noise_um;
+  const double growth = 0.5 * tau * (tau + last_dt_s_);
+  const auto axis = [&](double commanded) {
+    const double a = model_ ? config_.model_error_um_s2 + config_.model_error_fraction * commanded
+                            : config_.max_acceleration_um_s2;
+    return a * growth + config_.position_noise_um;
+  };
+  return {axis(known.x), axis(known.y)};
 }
 
 Vec2 VisualEncoder::predicted_image_shift_px(double t_s) const noexcept {
@@ -298,11 +305,13 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
         std::abs(motion.y) > config_.max_motion_fraction * pitch_um_.y) {
       return latch(EncoderStatus::overspeed);
     }
-    const double u = uncertainty_um(t_s);
-    if (u > config_.max_uncertainty_fraction * std::min(pitch_um_.x, pitch_um_.y)) {
+    // Per axis: the lattice is ambiguous along an axis once the error there nears half its pitch.
+    const Vec2 u = uncertainty_um(t_s);
+    if (u.x > config_.max_uncertainty_fraction * pitch_um_.x ||
+        u.y > config_.max_uncertainty_fraction * pitch_um_.y) {
       return latch(EncoderStatus::prediction_uncertain);
     }
-    plausible = {u, u};
+    plausible = u;
   }
   Vec2 mean_error;
   double rms = 0.0;

@@ -242,11 +242,50 @@ TEST(VisualEncoder, WithACommandedAccelerationALongGapStillLatches) {
   ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);
   enc->set_acceleration({1e6, 0.0}, 0.0005);  // counts from the measurement at 1 ms on
   EXPECT_NEAR(enc->predict_um(0.002).x, 10.0 + 0.5, 1e-6);
-  // u = ½·2e6·τ(τ + 1 ms) + 1 µm against 0.4 · 115 µm: fine at τ = 5 ms, not at 7 ms.
-  EXPECT_LT(enc->uncertainty_um(0.006), 0.4 * 115.0);
-  EXPECT_GT(enc->uncertainty_um(0.008), 0.4 * 115.0);
+  // y (nothing commanded): u = ½·2e6·τ(τ + 1 ms) + 1 µm against 0.4 · 115 µm: fine at τ = 5 ms,
+  // not at 7 ms. x: ½·(2e6 + 0.25·1e6)·τ(τ + 1 ms) + 1 µm against 0.4 · 240 µm.
+  EXPECT_NEAR(enc->uncertainty_um(0.006).y, 0.5 * 2e6 * 0.005 * 0.006 + 1.0, 1e-9);
+  EXPECT_NEAR(enc->uncertainty_um(0.006).x, 0.5 * 2.25e6 * 0.005 * 0.006 + 1.0, 1e-9);
+  EXPECT_LT(enc->uncertainty_um(0.006).y, 0.4 * 115.0);
+  EXPECT_GT(enc->uncertainty_um(0.008).y, 0.4 * 115.0);
+  EXPECT_LT(enc->uncertainty_um(0.008).x, 0.4 * 240.0);
   EXPECT_EQ(enc->step(lattice.centres({40, 0}), 0.008), EncoderStatus::prediction_uncertain);
   EXPECT_TRUE(enc->faulted());
+}
+
+// The guard is per axis: braking hard along x (the wide pitch) for a gap that the y pitch would
+// not allow passes while y holds still, and x latches against its own pitch.
+TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {
+  const Lattice lattice;  // pitch 240 × 115 µm
+  for (const double braking : {1e7, 2e7}) {
+    auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+    ASSERT_TRUE(enc);
+    ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+    enc->set_acceleration({0.0, 0.0}, 0.0);
+    ASSERT_EQ(enc->step(lattice.centres({100, 0}), 0.001), EncoderStatus::ok);  // 100 mm/s
+    enc->set_acceleration({-braking, 0.0}, 0.001);
+    // The stage does what was commanded.
+    const auto x = [braking](double t) {
+      return 100.0 + 1e5 * (t - 0.001) - 0.5 * braking * (t - 0.001) * (t - 0.001);
+    };
+    const double t = braking == 1e7 ? 0.006 : 0.007;
+    const double growth = 0.5 * (t - 0.001) * (t - 0.001 + 0.001);
+    const Vec2 u = enc->uncertainty_um(t);
+    EXPECT_NEAR(u.x, (2e6 + 0.25 * braking) * growth + 1.0, 1e-9);
+    EXPECT_NEAR(u.y, 2e6 * growth + 1.0, 1e-9);
+    EXPECT_LT(u.y, 0.4 * 115.0);
+    if (braking == 1e7) {
+      // x: 68.5 µm, beyond 0.4 of the y pitch but within 0.4 of its own.
+      EXPECT_GT(u.x, 0.4 * 115.0);
+      EXPECT_LT(u.x, 0.4 * 240.0);
+      EXPECT_EQ(enc->step(lattice.centres({x(t), 0}), t), EncoderStatus::ok);
+      EXPECT_NEAR(enc->output().position_um.x, x(t), 1e-6);
+    } else {
+      // x: 148 µm > 96 µm: latched, though y alone would pass.
+      EXPECT_GT(u.x, 0.4 * 240.0);
+      EXPECT_EQ(enc->step(lattice.centres({x(t), 0}), t), EncoderStatus::prediction_uncertain);
+    }
+  }
 }
 
 TEST(VisualEncoder, ATimeStampThatDoesNotIncreaseIsRejected) {

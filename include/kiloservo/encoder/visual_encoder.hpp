@@ -22,22 +22,23 @@
 //                        of this frame interval and the last measured one: a gap of frames that
 //                        did not arrive is not one frame) exceeds `max_motion_fraction` (0.45) of
 //                        a pitch on an axis: the next frames are too close to the ambiguity;
-//   prediction_uncertain the prediction's uncertainty, a_max·τ(τ + dt)/2 + noise (τ the time
-//                        since the last measurement, a_max `max_acceleration_um_s2`), exceeds
-//                        `max_uncertainty_fraction` (0.4) of a pitch (features lost too long);
+//   prediction_uncertain the prediction's uncertainty on an axis, a_max·τ(τ + dt)/2 + noise (τ
+//                        the time since the last measurement, a_max `max_acceleration_um_s2`),
+//                        exceeds `max_uncertainty_fraction` (0.4) of that axis' pitch (features
+//                        lost too long; the lattice's ambiguity is per axis);
 //   implausible_motion   the measured prediction error exceeds that uncertainty: the stage moved
 //                        in a way the acceleration bound excludes, possibly by a whole pitch.
 // The commanded motion. A loop that knows its own force command (through the plant model) gives
 // the acceleration it commands with set_acceleration(a, from_t): the prediction then adds the
 // commanded motion since the last measurement (piecewise-constant accelerations, integrated
 // exactly), the velocity estimate drops the lag that known acceleration causes, and a_max above is
-// replaced by the bound on what the model does not explain: `model_error_um_s2` (2 m/s², e.g. an
-// unmodelled force of 2 N on a 1 kg axis) + `model_error_fraction` (25 %) of the largest commanded
-// acceleration since the measurement before the last. The uncertainty then grows with that
-// residual, not with the whole acceleration: frames skipped in a row (lost packets) stay within
-// the guard for longer (about 5 at 1 kHz with the defaults, against 2 without a model), and the
-// guard still latches once even a model error of that size could alias. Without set_acceleration
-// since home(), nothing changes.
+// replaced, per axis, by the bound on what the model does not explain: `model_error_um_s2`
+// (2 m/s², e.g. an unmodelled force of 2 N on a 1 kg axis) + `model_error_fraction` (25 %) of the
+// largest acceleration commanded on that axis since the measurement before the last. The
+// uncertainty then grows with that residual, not with the whole acceleration: frames skipped in a
+// row (lost packets) stay within the guard for longer (about 5 at 1 kHz with the defaults, against
+// 2 without a model), and the guard still latches once even a model error of that size could alias.
+// Without set_acceleration since home(), nothing changes.
 //
 // Until the velocity is known (the frame after the reference, unless home() was given it) the
 // plausible error is the overspeed limit. A frame with fewer than `min_features` matched features
@@ -127,7 +128,7 @@ class VisualEncoder {
   [[nodiscard]] Vec2 predict_velocity_um_s(double t_s) const noexcept;
   // The prediction's uncertainty at t_s (µm, the guard's figure; infinite before the velocity is
   // known).
-  [[nodiscard]] double uncertainty_um(double t_s) const noexcept;
+  [[nodiscard]] Vec2 uncertainty_um(double t_s) const noexcept;
   // How far the features are predicted to move in the image from the last frame to t_s.
   [[nodiscard]] Vec2 predicted_image_shift_px(double t_s) const noexcept;
   // Frames per status since construction.
@@ -178,7 +179,7 @@ class VisualEncoder {
   bool model_ = false;
   std::array<Segment, kSegments> segments_{};
   std::size_t n_segments_ = 0;
-  double a_known_max_before_ = 0.0;  // the largest commanded before the last measurement
+  Vec2 a_known_max_before_;  // per axis, the largest commanded before the last measurement
   EncoderOutput out_;
   std::array<std::uint64_t, kEncoderStatusCount> counts_{};
 };
