@@ -193,6 +193,10 @@ bool within(int value, int expected, double tolerance) noexcept {
 }  // namespace
 
 struct DetectorAccess {
+  // detect(), with the levels of `levels` (detect_part()) or the image's own (nullptr).
+  static DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
+                             const DetectorWorkspace* levels, DetectorWorkspace& ws) noexcept;
+
   // Gates the last labelling; returns the number of accepted blobs, marking them in sizes_.
   static int accepted(DetectorWorkspace& ws, const DetectorConfig& c, bool count_only) noexcept {
     const auto blobs = ws.labelling_.blobs();
@@ -243,6 +247,17 @@ struct DetectorAccess {
 
 DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
                     DetectorWorkspace& ws) noexcept {
+  return DetectorAccess::detect(image, config, nullptr, ws);
+}
+
+DetectStatus detect_part(ConstGrayView part, const DetectorConfig& config,
+                         const DetectorWorkspace& levels, DetectorWorkspace& ws) noexcept {
+  return DetectorAccess::detect(part, config, &levels, ws);
+}
+
+DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& config,
+                                    const DetectorWorkspace* levels,
+                                    DetectorWorkspace& ws) noexcept {
   ws.feature_count_ = 0;
   ws.point_count_ = 0;
   ws.rejected_incomplete_ = 0;
@@ -253,15 +268,20 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
   if (image.width() > ws.labelling_.max_width() || image.height() > ws.labelling_.max_height()) {
     return DetectStatus::image_too_large;
   }
-  compute_histogram(image, config.histogram_row_step, ws.histogram_);
-  ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step;
-  ws.otsu_ = otsu_threshold(ws.histogram_);
+  if (levels == nullptr) {
+    compute_histogram(image, config.histogram_row_step, ws.histogram_);
+    ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step;
+    ws.otsu_ = otsu_threshold(ws.histogram_);
+  } else {
+    ws.otsu_ = levels->otsu_;
+  }
   if (ws.otsu_.mean_above - ws.otsu_.mean_below < config.min_contrast_grey) return DetectStatus::ok;
 
   DetectStatus status = DetectStatus::ok;
   Polarity polarity = config.polarity == Polarity::dark ? Polarity::dark : Polarity::bright;
+  if (levels != nullptr) polarity = levels->polarity_used_;
   LabelStatus label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);
-  if (config.polarity == Polarity::automatic &&
+  if (levels == nullptr && config.polarity == Polarity::automatic &&
       DetectorAccess::accepted(ws, config, /*count_only=*/true) == 0) {
     polarity = Polarity::dark;
     label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);

@@ -53,8 +53,26 @@ Error validate(const TrackingConfig& c) {
   return errors;
 }
 
+namespace {
+
+// The margin around an entering feature's predicted box that its view adds: the edge windows,
+// their level pixels and the coarse search's start beyond the box, and the prediction's error.
+int enter_pad_px(const TrackingConfig& config) noexcept {
+  return static_cast<int>(std::ceil(config.detector.edge_window_px)) + 6;
+}
+
+// The largest view around an entering site: a feature no larger than the lattice cell, padded.
+int enter_view_px(const TrackingConfig& config, int max_px) noexcept {
+  const double cell = norm(config.lattice_x_px) + norm(config.lattice_y_px);
+  const double view = std::min(cell, 1e6) + 2.0 * enter_pad_px(config) + 2.0;
+  return std::clamp(static_cast<int>(std::ceil(view)), 0, std::max(max_px, 0));
+}
+
+}  // namespace
+
 TrackingWorkspace::TrackingWorkspace(const TrackingConfig& config, int max_width, int max_height)
     : full_(config.detector, max_width, max_height),
+      enter_(config.detector, enter_view_px(config, max_width), enter_view_px(config, max_height)),
       tracks_(static_cast<std::size_t>(std::max(config.detector.max_features, 1))),
       next_(tracks_.size()),
       empty_sites_(4 * tracks_.size()),
@@ -136,6 +154,65 @@ struct TrackingAccess {
       if (dot(d, d) < limit) return true;
     }
     return false;
+  }
+
+  enum class Entry { added, not_yet, full };
+
+  // A feature entering at `site`, the size of its neighbour `like`: detected in a view around
+  // the site (the rest stay tracked) and appended as a track at next_[count]. Not found there:
+  // not yet complete while the site is within 2 px of the border; farther inside, a full
+  // detection decides (it records missing features as empty sites).
+  static Entry enter(ConstGrayView image, Vec2 site, const Track& like,
+                     const TrackingConfig& config, TrackingWorkspace& ws, std::size_t& count,
+                     double tolerance) noexcept {
+    if (count >= ws.next_.size()) return Entry::full;
+    const double pad = enter_pad_px(config);
+    const double hx = 0.5 * like.width_px + pad;
+    const double hy = 0.5 * like.height_px + pad;
+    const int x0 = std::max(static_cast<int>(std::floor(site.x - hx)), 0);
+    const int y0 = std::max(static_cast<int>(std::floor(site.y - hy)), 0);
+    const int x1 = std::min(static_cast<int>(std::ceil(site.x + hx)), image.width() - 1);
+    const int y1 = std::min(static_cast<int>(std::ceil(site.y + hy)), image.height() - 1);
+    const int w = x1 - x0 + 1;
+    const int h = y1 - y0 + 1;
+    if (w > ws.enter_.labelling().max_width() || h > ws.enter_.labelling().max_height()) {
+      return Entry::full;
+    }
+    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
+                                    config.enter_margin_px + 2.0);
+    const Entry missing = well_inside ? Entry::full : Entry::not_yet;
+    if (w < 3 || h < 3) return missing;
+    const ConstGrayView view = image.sub(x0, y0, w, h);
+    if (detect_part(view, config.detector, ws.full_, ws.enter_) != DetectStatus::ok) return missing;
+    const auto features = ws.enter_.features();
+    const auto lines = ws.enter_.edge_lines();
+    const Vec2 offset{static_cast<double>(x0), static_cast<double>(y0)};
+    const double limit = tolerance * tolerance;
+    for (std::size_t i = 0; i < features.size(); ++i) {
+      const Vec2 d = features[i].centre_px + offset - site;
+      if (dot(d, d) >= limit) continue;
+      if (!std::all_of(lines[i].begin(), lines[i].end(),
+                       [](const EdgeLine& l) { return l.valid(); })) {
+        return Entry::full;  // another method's feature: the full detection refits it
+      }
+      Track t;
+      for (int e = 0; e < 4; ++e) {
+        EdgeLine l = lines[i][static_cast<std::size_t>(e)];
+        l.c0 += kAlongX[e] ? offset.y : offset.x;
+        l.s_ref += kAlongX[e] ? offset.x : offset.y;
+        t.lines[e] = l;
+      }
+      const Feature f = feature_of(t.lines);
+      t.centre_px = f.centre_px;
+      t.width_px = f.width_px;
+      t.height_px = f.height_px;
+      ws.next_[count] = t;
+      ws.features_[count] = f;
+      ++count;
+      ++ws.entered_features_;
+      return Entry::added;
+    }
+    return missing;
   }
 
   static TrackStatus full(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
@@ -260,23 +337,28 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
     ws.features_[next] = f;
     ++next;
   }
-  // A feature entering: a site next to a track comes inside, with no track and not empty.
-  const std::span<const TrackingWorkspace::Track> tracks{ws.next_.data(), next};
+  // A feature entering: a site next to a track comes inside, with no track and not empty. It is
+  // detected in a view around the site and joins the tracks.
   const double tolerance = 0.3 * std::min(norm(config.lattice_x_px), norm(config.lattice_y_px));
-  for (const auto& t : tracks) {
+  std::size_t count = next;  // the tracks and the features that entered (their sites too)
+  for (std::size_t k = 0; k < count; ++k) {
+    const TrackingWorkspace::Track t = ws.next_[k];
     for (const Vec2 step :
          {config.lattice_x_px, -config.lattice_x_px, config.lattice_y_px, -config.lattice_y_px}) {
       const Vec2 site = t.centre_px + step;
       if (!A::inside(image, site, 0.5 * t.width_px, 0.5 * t.height_px, config.enter_margin_px)) {
         continue;
       }
-      if (A::near_any(tracks, site, tolerance) ||
+      if (A::near_any({ws.next_.data(), count}, site, tolerance) ||
           A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance)) {
         continue;
       }
-      return A::full(image, config, ws, FallbackReason::feature_entering);
+      if (A::enter(image, site, t, config, ws, count, tolerance) == A::Entry::full) {
+        return A::full(image, config, ws, FallbackReason::feature_entering);
+      }
     }
   }
+  next = count;
   if (next == 0) return A::full(image, config, ws, FallbackReason::no_tracks);
   std::copy(ws.next_.begin(), ws.next_.begin() + static_cast<std::ptrdiff_t>(next),
             ws.tracks_.begin());

@@ -303,6 +303,33 @@ TEST(FeatureDetector, StillFindsFeaturesWhoseGreyIsClippedAt255) {
   EXPECT_LT(worst_error(ws.features(), r.truth), 0.1);
 }
 
+TEST(FeatureDetector, DetectPartThresholdsAPartAsTheWholeFrame) {
+  const Rendered r = render(sim::SceneConfig{});
+  const DetectorConfig config;
+  DetectorWorkspace whole(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, whole), DetectStatus::ok);
+  ASSERT_EQ(whole.features().size(), 16u);
+  // A view around each feature, cut into its neighbours and clipped at the image border.
+  DetectorWorkspace part(config, 100, 60);
+  for (const Feature& f : whole.features()) {
+    const int x0 = std::max(f.box.x - 9, 0);
+    const int y0 = std::max(f.box.y - 9, 0);
+    const int x1 = std::min(f.box.x + f.box.width + 9, r.image.width());
+    const int y1 = std::min(f.box.y + f.box.height + 9, r.image.height());
+    const ConstGrayView view = ConstGrayView(r.image.view()).sub(x0, y0, x1 - x0, y1 - y0);
+    ASSERT_EQ(detect_part(view, config, whole, part), DetectStatus::ok);
+    EXPECT_EQ(part.threshold(), whole.threshold());
+    ASSERT_EQ(part.features().size(), 1u)
+        << "the feature at " << f.centre_px.x << ", " << f.centre_px.y;
+    const Feature& g = part.features()[0];
+    EXPECT_EQ(g.box.x + x0, f.box.x);
+    EXPECT_EQ(g.box.y + y0, f.box.y);
+    EXPECT_EQ(g.box.width, f.box.width);
+    EXPECT_EQ(g.box.height, f.box.height);
+    EXPECT_LT(norm(g.centre_px + Vec2{double(x0), double(y0)} - f.centre_px), 0.01);
+  }
+}
+
 TEST(FeatureDetector, ValidationNamesEveryBadField) {
   DetectorConfig c;
   c.edge_window_px = 0.0;

@@ -29,10 +29,13 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
     ASSERT_EQ(simulator->render(stage, v_um_s, static_cast<std::uint64_t>(k), image.view()),
               sim::RenderStatus::ok);
     const Vec2 shift = k == 0 ? Vec2{} : -1e-3 / 3.08 * v_um_s;
+    const std::uint64_t entered_before = ws.entered_features();
     const TrackStatus status = track(image.view(), shift, config, ws);
     ASSERT_NE(status, TrackStatus::detect_failed);
     tracked += status == TrackStatus::tracked;
-    entering += ws.fallback_reason() == FallbackReason::feature_entering;
+    // A feature entering: detected in a view around its site, or by a full detection.
+    entering += ws.fallback_reason() == FallbackReason::feature_entering ||
+                ws.entered_features() > entered_before;
     ASSERT_EQ(detect(image.view(), config.detector, full), DetectStatus::ok);
     for (const Feature& f : ws.features()) {
       double best = 1e9;
@@ -61,6 +64,7 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
   EXPECT_LT(std::sqrt(truth_sq / n), 0.04);
   EXPECT_GT(tracked, 150);
   EXPECT_GT(entering, 0);
+  EXPECT_GT(ws.entered_features(), 0u);  // without a full detection
 }
 
 TEST(TrackingDetector, AWrongPredictionFallsBackToAFullDetection) {

@@ -106,8 +106,6 @@ class DetectorWorkspace {
   [[nodiscard]] int saturated_px() const noexcept { return saturated_px_; }
 
  private:
-  friend DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
-                             DetectorWorkspace& workspace) noexcept;
   friend struct DetectorAccess;
   LabellingWorkspace labelling_;
   Histogram histogram_{};
@@ -133,5 +131,12 @@ class DetectorWorkspace {
 
 DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
                     DetectorWorkspace& workspace) noexcept;
+
+// detect() in a part of a frame with the grey levels of an earlier detection of a whole frame
+// (`levels`: its Otsu threshold, class means and polarity) instead of the part's own histogram,
+// so that a feature in the part is thresholded as in the whole frame. `workspace` gives the
+// results; it may be sized for the part only.
+DetectStatus detect_part(ConstGrayView part, const DetectorConfig& config,
+                         const DetectorWorkspace& levels, DetectorWorkspace& workspace) noexcept;
 
 }  // namespace kiloservo::detect

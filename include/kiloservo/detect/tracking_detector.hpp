@@ -12,13 +12,17 @@
 //
 // Checks, each of which makes the frame fall back to a full detection (and re-seeds the tracks):
 // an edge fit fails, a centre lands farther than `max_shift_error_px` from its prediction, the
-// width or height changes by more than `max_size_change_px`, the edge residual exceeds
-// `max_quality_px`, or a feature enters the view — a lattice site next to a track (one lattice
-// vector away) comes inside the image by `enter_margin_px` with no track and not known to be
-// empty (a missing feature seen by the last full detection, recorded only 2 px farther inside, so
-// that a feature the detector had left out as incomplete is not mistaken for one). A track whose
-// box comes within `border_margin_px` of the border leaves quietly. Near the border the feature
-// set can thus differ from a full detection's for a frame or two as a feature enters or leaves.
+// width or height changes by more than `max_size_change_px`, or the edge residual exceeds
+// `max_quality_px`. A feature entering the view — a lattice site next to a track (one lattice
+// vector away, the tracks including those entered this frame) comes inside the image by
+// `enter_margin_px` with no track and not known to be empty (a missing feature seen by the last
+// full detection, recorded only 2 px farther inside, so that a feature the detector had left out
+// as incomplete is not mistaken for one) — is detected in a view around its site with the last
+// full detection's grey levels (detect_part()) and joins the tracks; only when that view holds no
+// feature though the site is 2 px inside (a missing feature: the full detection records it) does
+// the frame fall back. A track whose box comes within `border_margin_px` of the border leaves
+// quietly. Near the border the feature set can thus differ from a full detection's for a frame
+// or two as a feature enters or leaves.
 //
 // Real-time contract: the workspace allocates everything at construction; track() is noexcept and
 // allocates nothing.
@@ -79,6 +83,8 @@ class TrackingWorkspace {
   [[nodiscard]] FallbackReason fallback_reason() const noexcept { return reason_; }
   [[nodiscard]] std::uint64_t full_detections() const noexcept { return full_detections_; }
   [[nodiscard]] std::uint64_t tracked_frames() const noexcept { return tracked_frames_; }
+  // Features that entered and were detected in a view around their site (no full detection).
+  [[nodiscard]] std::uint64_t entered_features() const noexcept { return entered_features_; }
   // The next frame makes a full detection.
   void reset() noexcept { track_count_ = 0; }
 
@@ -94,6 +100,7 @@ class TrackingWorkspace {
                            const TrackingConfig& config, TrackingWorkspace& workspace) noexcept;
   friend struct TrackingAccess;
   DetectorWorkspace full_;
+  DetectorWorkspace enter_;  // detection in the view around an entering feature's site
   std::vector<Track> tracks_;
   std::size_t track_count_ = 0;
   std::vector<Track> next_;  // this frame's refits, committed when every check passes
@@ -110,6 +117,7 @@ class TrackingWorkspace {
   FallbackReason reason_ = FallbackReason::none;
   std::uint64_t full_detections_ = 0;
   std::uint64_t tracked_frames_ = 0;
+  std::uint64_t entered_features_ = 0;
 };
 
 // `predicted_shift_px`: how far the features move in the image since the last call.
