@@ -156,36 +156,38 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
     prev_begin = begin;
     prev_end = count;
   }
-  // Roots come before their members: one pass numbers the blobs and accumulates them.
-  const int last_x = image.width() - 1;
-  const int last_y = image.height() - 1;
+  // Roots come before their members (a run's parent has a smaller index), so one pass in order
+  // points every run at its root, numbers the blobs and accumulates them.
   std::int32_t* label = ws.label_.data();
   for (std::size_t i = 0; i < count; ++i) {
-    const auto root = static_cast<std::size_t>(find_root(parent, static_cast<std::int32_t>(i)));
+    const std::int32_t up = parent[i];
     const auto& run = runs[i];
-    if (root == i) {
+    if (static_cast<std::size_t>(up) == i) {
       if (ws.blob_count_ == ws.blobs_.size()) {
         ++ws.dropped_;
         label[i] = -1;
         continue;
       }
       label[i] = static_cast<std::int32_t>(ws.blob_count_);
+      // While accumulating, box.width/height hold the exclusive right/bottom bounds.
       ws.blobs_[ws.blob_count_++] = {{run.x0, run.y, run.x1 + 1, run.y + 1}, 0, false};
     } else {
+      const std::int32_t root = parent[up];  // up's parent is its root already
+      parent[i] = root;
       label[i] = label[root];
       if (label[i] < 0) continue;
     }
-    // While accumulating, box.width/height hold the exclusive right/bottom bounds.
     Blob& blob = ws.blobs_[static_cast<std::size_t>(label[i])];
     blob.box.x = std::min(blob.box.x, run.x0);
     blob.box.width = std::max(blob.box.width, run.x1 + 1);
-    blob.box.height = std::max(blob.box.height, run.y + 1);
+    blob.box.height = run.y + 1;  // runs come row by row
     blob.area_px += run.x1 - run.x0 + 1;
-    blob.touches_border =
-        blob.touches_border || run.x0 == 0 || run.x1 == last_x || run.y == 0 || run.y == last_y;
   }
+  // A blob touches the border where its box does (the box's bounds are its pixels').
   for (std::size_t b = 0; b < ws.blob_count_; ++b) {
     Box& box = ws.blobs_[b].box;
+    ws.blobs_[b].touches_border =
+        box.x == 0 || box.y == 0 || box.width == image.width() || box.height == image.height();
     box.width -= box.x;
     box.height -= box.y;
   }
