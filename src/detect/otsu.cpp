@@ -10,6 +10,16 @@ void compute_histogram(ConstGrayView image, int row_step, Histogram& out) noexce
   for (int y = 0; y < image.height(); y += row_step) {
     const std::uint8_t* row = image.row(y);
     int x = 0;
+    for (; x + 8 <= image.width(); x += 8) {  // two rounds per loop step
+      ++counts[0][row[x]];
+      ++counts[1][row[x + 1]];
+      ++counts[2][row[x + 2]];
+      ++counts[3][row[x + 3]];
+      ++counts[0][row[x + 4]];
+      ++counts[1][row[x + 5]];
+      ++counts[2][row[x + 6]];
+      ++counts[3][row[x + 7]];
+    }
     for (; x + 4 <= image.width(); x += 4) {
       ++counts[0][row[x]];
       ++counts[1][row[x + 1]];
