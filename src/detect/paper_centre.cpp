@@ -14,10 +14,25 @@ namespace {
 // parabola. The norms are kept as integers |l(j+1) - l(j-1)|: halving every sample scales the
 // parabola's numerator and denominator alike, so the vertex and the maximum are the same.
 double edge_row(ConstGrayView image, int x, int row) noexcept {
+  const std::ptrdiff_t stride = image.stride();
+  if (row >= 4 && row + 4 < image.height()) {
+    // Rows row - 4 .. row + 4 inside the image: the scanned rows row - 2 .. row + 2 and their
+    // neighbours' norms from nine pixels read at once, without the range checks below.
+    const std::uint8_t* c = image.data() + x + (row - 4) * stride;
+    int g[9];
+    for (int r = 0; r < 9; ++r) g[r] = c[r * stride];
+    int n[7];  // n[j + 1]: the norm at row - 2 + j, j = -1 .. 5
+    for (int j = 0; j < 7; ++j) n[j] = std::abs(g[j + 2] - g[j]);
+    int best = 1;
+    for (int j = 2; j <= 5; ++j) {
+      if (n[j] > n[best]) best = j;
+    }
+    return (row - 3 + best) +
+           parabola_peak_offset(0.5 * n[best - 1], 0.5 * n[best], 0.5 * n[best + 1]);
+  }
   const int lo = std::max(row - 2, 1);
   const int hi = std::min(row + 2, image.height() - 2);
   if (lo > hi) return row;
-  const std::ptrdiff_t stride = image.stride();
   // Rows lo - 1 .. hi + 1 (at most 7), read once.
   int grey[7];
   const std::uint8_t* p = image.data() + x + (lo - 1) * stride;
