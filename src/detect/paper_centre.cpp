@@ -3,6 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "kiloservo/detect/subpixel_edge.hpp"
 
@@ -65,6 +71,38 @@ double edge_row(ConstGrayView image, int x, int row) noexcept {
 
 // The average over columns hx - 1, hx, hx + 1.
 double averaged_edge_row(ConstGrayView image, int hx, int row) noexcept {
+#if defined(__SSE2__)
+  if (hx >= 1 && hx + 2 < image.width() && row >= 4 && row + 4 < image.height()) {
+    // edge_row()'s fast path for the three columns at once: columns hx - 1 .. hx + 2 of rows
+    // row - 4 .. row + 4 as 16-bit lanes, the norms |a - b| = max - min, then each column's
+    // maximum and parabola as there.
+    const std::ptrdiff_t stride = image.stride();
+    const std::uint8_t* c = image.data() + (hx - 1) + (row - 4) * stride;
+    const __m128i zero = _mm_setzero_si128();
+    __m128i g[9];
+    for (int r = 0; r < 9; ++r) {
+      std::int32_t four;
+      std::memcpy(&four, c + r * stride, sizeof four);
+      g[r] = _mm_unpacklo_epi8(_mm_cvtsi32_si128(four), zero);
+    }
+    alignas(16) std::int16_t n[7][8];
+    for (int j = 0; j < 7; ++j) {
+      const __m128i norm =
+          _mm_sub_epi16(_mm_max_epi16(g[j + 2], g[j]), _mm_min_epi16(g[j + 2], g[j]));
+      _mm_store_si128(reinterpret_cast<__m128i*>(n[j]), norm);
+    }
+    double sum = 0.0;
+    for (int l = 0; l < 3; ++l) {
+      int best = 1;
+      for (int j = 2; j <= 5; ++j) {
+        if (n[j][l] > n[best][l]) best = j;
+      }
+      sum += (row - 3 + best) +
+             parabola_peak_offset(0.5 * n[best - 1][l], 0.5 * n[best][l], 0.5 * n[best + 1][l]);
+    }
+    return sum / 3;
+  }
+#endif
   double sum = 0.0;
   int n = 0;
   for (int x = hx - 1; x <= hx + 1; ++x) {
