@@ -88,8 +88,9 @@ std::size_t row_runs(const std::uint64_t* bits, int width, int y, auto* runs,
     while (change != 0) {
       const int x = (w << 6) + std::countr_zero(change);
       change &= change - 1;
-      if (x < width && ((word >> (x & 63)) & 1u) != 0) {
-        x0 = x;  // a run starts
+      // The bit at a transition is set where a run starts (bits beyond the width are 0).
+      if (((word >> (x & 63)) & 1u) != 0) {
+        x0 = x;
       } else {
         runs[count++] = {x0, x - 1, y};
       }
