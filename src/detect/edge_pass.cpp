@@ -1,0 +1,1035 @@
+// SPDX-License-Identifier: MIT
+#include "edge_pass.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace kiloservo::detect::pass {
+
+bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
+                   std::array<int, 4>& count, bool keep_points) noexcept {
+  bordered_ = false;
+  const std::array<Vec2, 4> c = corners_of(lines);
+  const double ends[4][2] = {
+      {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
+  std::array<LevelSums, 4> sub{}, fea{};
+  std::array<std::size_t, 4> n{};
+  std::array<bool, 4> inner{};
+  std::array<bool, 4> fast{};
+  std::array<int, 4> lo{}, hi{};
+  for (std::size_t e = 0; e < 4; ++e) {
+    if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
+    const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
+    const double lo_end = std::clamp(ends[e][0] + m_, -1.0, limit + 1.0);
+    const double hi_end = std::clamp(ends[e][1] - m_, -1.0, limit + 1.0);
+    // ceil and floor of values clamped to the image (floor_int(), no library call).
+    const int s_lo = std::max(-floor_int(-lo_end), 0);
+    const int s_hi = std::min(floor_int(hi_end), limit);
+    lo[e] = s_lo;
+    hi[e] = s_hi;
+    fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);
+    if (fast[e]) {
+      n[e] = static_cast<std::size_t>((s_hi - s_lo) / step + 1);
+      hi[e] = s_lo + (static_cast<int>(n[e]) - 1) * step;  // the last profile
+      continue;
+    }
+    inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
+    if (!inner[e]) general_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
+  }
+  for (std::size_t e = 0; e < 4; ++e) {
+    const std::size_t count_e = n[e];
+    if (count_e < 3) return false;
+    // An edge without its own samples (at the image border) borrows the perpendicular pair's.
+    const std::size_t other = kAlongX[e] ? 2 : 0;
+    const LevelSums* b = &sub[e];
+    const LevelSums* f = &fea[e];
+    if (b->n < 2) b = sub[other].n >= sub[other + 1].n ? &sub[other] : &sub[other + 1];
+    if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
+    LevelSums::Line b_line{0.0, 0.0, 0.0};
+    LevelSums::Line f_line{0.0, 0.0, 0.0};
+    if (b->n >= 1) {
+      b_line = b->line(b == &sub[e]);
+    } else if (fallback != nullptr) {
+      b_line.mean_v = fallback->substrate;
+    } else {
+      return false;
+    }
+    if (f->n >= 1) {
+      f_line = f->line(f == &fea[e]);
+    } else if (fallback != nullptr) {
+      f_line.mean_v = fallback->feature;
+    } else {
+      return false;
+    }
+    const std::size_t base = w_.stride * e;
+    double* s = w_.s + base;
+    double* t = w_.t + base;
+    // The level lines are linear in s: when their gap is wide and of one sign at both ends, no
+    // point falls back to the global levels.
+    const double s_first = fast[e] ? lo[e] : s[0];
+    const double s_last = fast[e] ? hi[e] : s[count_e - 1];
+    const double gap_first = f_line.at(s_first) - b_line.at(s_first);
+    const double gap_last = f_line.at(s_last) - b_line.at(s_last);
+    const bool wide =
+        (gap_first >= 2.0 && gap_last >= 2.0) || (gap_first <= -2.0 && gap_last <= -2.0);
+    first[e] = static_cast<int>(base);
+    count[e] = static_cast<int>(count_e);
+    if (fast[e]) {
+      if (wide) {
+        if (!fast_edge(e, lines[e], lo[e], step, count_e, b_line, f_line, keep_points)) {
+          return false;
+        }
+        continue;
+      }
+      // Levels too close somewhere: the per-profile sums after all.
+      std::size_t again = 0;
+      LevelSums b_again, f_again;
+      const int s_hi = std::min(lo[e] + (static_cast<int>(w_.stride) - 1) * step,
+                                hi[e]);  // hi[e] is the last profile: the same profiles
+      inner[e] = inner_edge(e, lines[e], lo[e], s_hi, step, again, b_again, f_again);
+      if (!inner[e]) general_edge(e, lines[e], lo[e], s_hi, step, again, b_again, f_again);
+      if (again != count_e) return false;
+    }
+    LineSums sums;
+    const LineSums* first_sums = nullptr;
+    if (wide && inner[e] && packed_[e]) {
+      sums = packed_positions(e, count_e, b_line, f_line);
+      first_sums = &sums;
+    } else if (!general_positions(e, count_e, b_line, f_line, fallback)) {
+      return false;
+    }
+    lines[e] = fit_edge_line({s, count_e}, {t, count_e}, {w_.inlier, count_e},
+                             {w_.residual, count_e}, {}, first_sums);
+    if (lines[e].inliers < 3) return false;
+  }
+  return true;
+}
+
+bool EdgePass::find_runs(std::size_t e, const EdgeLine& line, int s_lo, int count, int m,
+                         int& run_count) noexcept {
+  std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+  run_count = 0;
+  for (int i = 0; i < count;) {
+    const int u0 = window_start(line, s_lo + i);
+    if (window_end(line, s_lo + i) - u0 != m) return false;
+    int j = count - 1;
+    if (window_start(line, s_lo + j) != u0 || window_end(line, s_lo + j) != u0 + m) {
+      // Bisection: columns i .. lo_j have this run's window, hi_j does not.
+      int lo_j = i, hi_j = j;
+      while (hi_j - lo_j > 1) {
+        const int mid = lo_j + (hi_j - lo_j) / 2;
+        if (window_start(line, s_lo + mid) == u0 && window_end(line, s_lo + mid) == u0 + m) {
+          lo_j = mid;
+        } else {
+          hi_j = mid;
+        }
+      }
+      j = lo_j;
+    }
+    runs[2 * run_count] = i;
+    runs[2 * run_count + 1] = u0;
+    ++run_count;
+    i = j + 1;
+  }
+  return true;
+}
+
+bool EdgePass::fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
+                           LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+#if defined(__SSE2__)
+  if (w_.d == nullptr || s_hi < s_lo) return false;
+  const int m = static_cast<int>(2.0 * h_);
+  if (m != 2.0 * h_ || m < 2 || m > 16) return false;
+  const int count = (s_hi - s_lo) / step + 1;
+  if (count > 32000 || static_cast<std::size_t>(count) > w_.stride) return false;
+  const double t_first = line.at(s_lo);
+  const double t_last = line.at(s_lo + (count - 1) * step);
+  const double t_min = std::min(t_first, t_last);
+  const double t_max = std::max(t_first, t_last);
+  const int extent = kAlongX[e] ? image_.height() : image_.width();
+  if (!(t_min - h_ >= 1.5 + 1e-6) || !(t_max + h_ <= extent - 2.5 - 1e-6)) return false;
+  columns_[e] = kAlongX[e] && step == 1;
+  if (!columns_[e]) return profile_levels(e, line, s_lo, count, step, m, sub_sums, fea_sums);
+  int run_count = 0;
+  if (!find_runs(e, line, s_lo, count, m, run_count)) return false;
+  run_count_[e] = run_count;
+  const std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+  const std::uint8_t* origin = image_.data() + s_lo;
+  const std::ptrdiff_t across = image_.stride();
+  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i ones = _mm_set1_epi16(1);
+  const __m128i eight = _mm_set1_epi16(8);
+  const __m128i sixteen = _mm_set1_epi16(16);
+  for (int r = 0; r < run_count; ++r) {
+    const int i = runs[2 * r];
+    const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
+    const int u0 = runs[2 * r + 1];
+    const std::uint8_t* b1 = origin + (u0 - 1) * across;
+    const std::uint8_t* b2 = origin + (u0 - 2) * across;
+    const std::uint8_t* a1 = origin + (u0 + m + 1) * across;
+    const std::uint8_t* a2 = origin + (u0 + m + 2) * across;
+    __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
+    __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
+                                   _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
+    int q = i;
+    int blocks = 0;
+    const auto flush = [&]() {
+      alignas(16) std::int32_t v[4][4];
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
+      for (int l = 0; l < 4; ++l) {
+        low_sum += v[0][l];
+        low_moment += v[1][l];
+        high_sum += v[2][l];
+        high_moment += v[3][l];
+      }
+      ls = lm = hs = hm = zero;
+      blocks = 0;
+    };
+    const auto load = [](const std::uint8_t* p) {
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    };
+    for (; q + 16 <= j; q += 16) {
+      const __m128i x1 = load(b1 + q), x2 = load(b2 + q);
+      const __m128i y1 = load(a1 + q), y2 = load(a2 + q);
+      const __m128i low_lo =
+          _mm_add_epi16(_mm_unpacklo_epi8(x1, zero), _mm_unpacklo_epi8(x2, zero));
+      const __m128i low_hi =
+          _mm_add_epi16(_mm_unpackhi_epi8(x1, zero), _mm_unpackhi_epi8(x2, zero));
+      const __m128i high_lo =
+          _mm_add_epi16(_mm_unpacklo_epi8(y1, zero), _mm_unpacklo_epi8(y2, zero));
+      const __m128i high_hi =
+          _mm_add_epi16(_mm_unpackhi_epi8(y1, zero), _mm_unpackhi_epi8(y2, zero));
+      const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
+      ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
+      hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
+      lm = _mm_add_epi32(
+          lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
+      hm = _mm_add_epi32(
+          hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
+      idx_lo = _mm_add_epi16(idx_lo, sixteen);
+      // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
+      if (++blocks == 16) flush();
+    }
+    flush();
+    for (; q < j; ++q) {
+      const std::int32_t low = b1[q] + b2[q];
+      const std::int32_t high = a1[q] + a2[q];
+      low_sum += low;
+      low_moment += static_cast<std::int64_t>(q) * low;
+      high_sum += high;
+      high_moment += static_cast<std::int64_t>(q) * high;
+    }
+  }
+  const std::int64_t c = count;
+  const std::int64_t a = s_lo;
+  const std::int64_t sum_i = c * (c - 1) / 2;
+  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+  const std::int64_t ks = c * a + sum_i;
+  const std::int64_t kss = c * a * a + 2 * a * sum_i + sum_ii;
+  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + low_moment};
+  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + high_moment};
+  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  return true;
+#else
+  (void)e, (void)line, (void)s_lo, (void)s_hi, (void)step, (void)sub_sums, (void)fea_sums;
+  return false;
+#endif
+}
+
+bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int count, int step,
+                              int m, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+  const bool along_x = kAlongX[e];
+  std::int32_t* __restrict g0 = w_.grey + (5 + 2 * e) * w_.stride;
+  std::int32_t* __restrict g1 = g0 + w_.stride;
+  float* __restrict w0 = w_.d + w_.stride * e;
+  const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
+  const std::ptrdiff_t along = along_x ? step : step * image_.stride();
+  const std::ptrdiff_t o1 = across, o2 = 2 * across, om = m * across;
+  const std::ptrdiff_t om1 = om + across, om2 = om + 2 * across;
+  const std::uint8_t* q = along_x ? image_.data() + s_lo : image_.row(s_lo);
+  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  // The window [t - h, t + h] covers u0 .. u0 + m with weights w0, 1, .., 1, 1 - w0, where
+  // u0 = floor(t - h + ½) and w0 = u0 + 1 - (t - h + ½) lies in (0, 1]; t steps linearly.
+  const double x_first = line.at(s_lo) - h_ + 0.5;
+  const double x_step = line.c1 * step;
+  // One profile: `inner` sums the pixels u0 + 1 .. u0 + m - 1.
+  const auto profile_at = [&](int i, const std::uint8_t* p, int inner, double x, int u0) {
+    const int final_px = p[om];
+    g0[i] = p[0] - final_px;
+    g1[i] = inner + final_px;
+    w0[i] = static_cast<float>((u0 + 1) - x);
+    const std::int32_t low = p[-o1] + p[-o2];
+    const std::int32_t high = p[om1] + p[om2];
+    low_sum += low;
+    low_moment += static_cast<std::int64_t>(i) * low;
+    high_sum += high;
+    high_moment += static_cast<std::int64_t>(i) * high;
+  };
+  if (m == 4 && across == 1) {
+    // The usual left or right edge: a row's 9 bytes at fixed offsets.
+    for (int i = 0; i < count; ++i, q += along) {
+      const double x = x_first + x_step * i;
+      const int u0 = static_cast<int>(x);  // positive (checked by the caller)
+      const std::uint8_t* p = q + u0;
+      const int final_px = p[4];
+      g0[i] = p[0] - final_px;
+      g1[i] = p[1] + p[2] + p[3] + final_px;
+      w0[i] = static_cast<float>((u0 + 1) - x);
+      const std::int32_t low = p[-1] + p[-2];
+      const std::int32_t high = p[5] + p[6];
+      low_sum += low;
+      low_moment += static_cast<std::int64_t>(i) * low;
+      high_sum += high;
+      high_moment += static_cast<std::int64_t>(i) * high;
+    }
+  } else {
+    for (int i = 0; i < count; ++i, q += along) {
+      const double x = x_first + x_step * i;
+      const int u0 = static_cast<int>(x);
+      const std::uint8_t* p = q + u0 * across;
+      int inner = 0;
+      for (int u = 1; u < m; ++u) inner += p[u * across];
+      profile_at(i, p, inner, x, u0);
+    }
+  }
+  const std::int64_t c = count;
+  const std::int64_t a = s_lo;
+  const std::int64_t st = step;
+  const std::int64_t sum_i = c * (c - 1) / 2;
+  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+  const std::int64_t ks = c * a + st * sum_i;
+  const std::int64_t kss = c * a * a + 2 * a * st * sum_i + st * st * sum_ii;
+  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + st * low_moment};
+  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + st * high_moment};
+  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  return true;
+}
+
+bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std::size_t n,
+                         const LevelSums::Line& b, const LevelSums::Line& f,
+                         bool keep_points) noexcept {
+#if defined(__SSE2__)
+  const int m = static_cast<int>(2.0 * h_);
+  const int count = static_cast<int>(n);
+  const std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
+  const int run_count = run_count_[e];
+  float* __restrict d = w_.d + w_.stride * e;
+  const std::uint8_t* origin = image_.data() + s_lo;
+  const std::ptrdiff_t across = image_.stride();
+  const double sign = kFeatureAfter[e] ? -1.0 : 1.0;
+  // d = (g1 + w0·g0 - h·(b + f)) / (sign·(f - b)), with g0 = first - final pixel, g1 = the
+  // pixels after the first, w0 = u0 + ½ + h - t; b + f and f - b linear in the index j.
+  const double k0 = s_lo;
+  const float p_first = static_cast<float>(h_ * (b.at(k0) + f.at(k0)));
+  const float p_slope = static_cast<float>(h_ * (b.slope + f.slope) * step);
+  const float q_first = static_cast<float>(sign * (f.at(k0) - b.at(k0)));
+  const float q_slope = static_cast<float>(sign * (f.slope - b.slope) * step);
+  const float c1 = static_cast<float>(line.c1);
+  const __m128 vpf = _mm_set1_ps(p_first), vps = _mm_set1_ps(p_slope);
+  const __m128 vqf = _mm_set1_ps(q_first), vqs = _mm_set1_ps(q_slope);
+  const __m128 vc1 = _mm_set1_ps(c1);
+  const __m128 step4 = _mm_set1_ps(4.0F);
+  const __m128i zero = _mm_setzero_si128();
+  __m128 sd = _mm_setzero_ps(), sjd = _mm_setzero_ps();
+  double sum_d = 0.0, sum_jd = 0.0;
+  if (!columns_[e]) {
+    // Profile by profile: g0, g1 and w0 (in d) from profile_levels(), 4 at a time.
+    const std::int32_t* __restrict g0 = w_.grey + (5 + 2 * e) * w_.stride;
+    const std::int32_t* __restrict g1 = g0 + w_.stride;
+    __m128 jg = _mm_setr_ps(0, 1, 2, 3);
+    int q = 0;
+    for (; q + 4 <= count; q += 4) {
+      const __m128 a0 = _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g0 + q)));
+      const __m128 a1 = _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g1 + q)));
+      const __m128 inside = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(d + q), a0));
+      const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
+      const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
+      const __m128 dv = _mm_div_ps(num, den);
+      _mm_storeu_ps(d + q, dv);
+      sd = _mm_add_ps(sd, dv);
+      sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
+      jg = _mm_add_ps(jg, step4);
+    }
+    for (; q < count; ++q) {
+      const float jf = static_cast<float>(q);
+      const float inside = static_cast<float>(g1[q]) + d[q] * static_cast<float>(g0[q]);
+      const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+      d[q] = dq;
+      sum_d += dq;
+      sum_jd += static_cast<double>(jf) * dq;
+    }
+  }
+  for (int r = 0; r < (columns_[e] ? run_count : 0); ++r) {
+    const int i = runs[2 * r];
+    const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
+    const int u0 = runs[2 * r + 1];
+    const float w_first =
+        static_cast<float>(u0 + 0.5 + h_ - (line.c0 + line.c1 * (k0 + i - line.s_ref)));
+    const __m128 vwf = _mm_set1_ps(w_first);
+    const std::uint8_t* r0 = origin + u0 * across;
+    const std::uint8_t* rm = origin + (u0 + m) * across;
+    int q = i;
+    for (; q + 16 <= j; q += 16) {
+      const auto load = [q](const std::uint8_t* p) {
+        return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + q));
+      };
+      const __m128i x0 = load(r0), xm = load(rm);
+      __m128i g1_lo = _mm_unpacklo_epi8(xm, zero), g1_hi = _mm_unpackhi_epi8(xm, zero);
+      const __m128i g0_lo = _mm_sub_epi16(_mm_unpacklo_epi8(x0, zero), g1_lo);
+      const __m128i g0_hi = _mm_sub_epi16(_mm_unpackhi_epi8(x0, zero), g1_hi);
+      for (int u = 1; u < m; ++u) {
+        const __m128i x = load(r0 + u * across);
+        g1_lo = _mm_add_epi16(g1_lo, _mm_unpacklo_epi8(x, zero));
+        g1_hi = _mm_add_epi16(g1_hi, _mm_unpackhi_epi8(x, zero));
+      }
+      const __m128i g0s[4] = {_mm_srai_epi32(_mm_unpacklo_epi16(g0_lo, g0_lo), 16),
+                              _mm_srai_epi32(_mm_unpackhi_epi16(g0_lo, g0_lo), 16),
+                              _mm_srai_epi32(_mm_unpacklo_epi16(g0_hi, g0_hi), 16),
+                              _mm_srai_epi32(_mm_unpackhi_epi16(g0_hi, g0_hi), 16)};
+      const __m128i g1s[4] = {_mm_unpacklo_epi16(g1_lo, zero), _mm_unpackhi_epi16(g1_lo, zero),
+                              _mm_unpacklo_epi16(g1_hi, zero), _mm_unpackhi_epi16(g1_hi, zero)};
+      __m128 jg = _mm_add_ps(_mm_set1_ps(static_cast<float>(q)), _mm_setr_ps(0, 1, 2, 3));
+      __m128 jr = _mm_add_ps(_mm_set1_ps(static_cast<float>(q - i)), _mm_setr_ps(0, 1, 2, 3));
+      for (int v = 0; v < 4; ++v) {
+        const __m128 w0 = _mm_sub_ps(vwf, _mm_mul_ps(vc1, jr));
+        const __m128 inside =
+            _mm_add_ps(_mm_cvtepi32_ps(g1s[v]), _mm_mul_ps(w0, _mm_cvtepi32_ps(g0s[v])));
+        const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
+        const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
+        const __m128 dv = _mm_div_ps(num, den);
+        _mm_storeu_ps(d + q + 4 * v, dv);
+        sd = _mm_add_ps(sd, dv);
+        sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
+        jg = _mm_add_ps(jg, step4);
+        jr = _mm_add_ps(jr, step4);
+      }
+    }
+    for (; q < j; ++q) {
+      const int first_px = r0[q];
+      const int final_px = rm[q];
+      int inner = 0;
+      for (int u = 1; u < m; ++u) inner += r0[u * across + q];
+      const float jf = static_cast<float>(q);
+      const float w0 = w_first - c1 * static_cast<float>(q - i);
+      const float inside =
+          static_cast<float>(inner + final_px) + w0 * static_cast<float>(first_px - final_px);
+      const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+      d[q] = dq;
+      sum_d += dq;
+      sum_jd += static_cast<double>(jf) * dq;
+    }
+  }
+  alignas(16) float lanes_d[4], lanes_jd[4];
+  _mm_store_ps(lanes_d, sd);
+  _mm_store_ps(lanes_jd, sjd);
+  for (int l = 0; l < 4; ++l) {
+    sum_d += lanes_d[l];
+    sum_jd += lanes_jd[l];
+  }
+  const EdgeLine fit = robust_fit(d, n, sum_d, sum_jd);
+  if (fit.inliers < 3) return false;
+  // t' = window line + d: the sum of the two lines.
+  EdgeLine out = fit;
+  out.s_ref = k0 + step * fit.s_ref;  // s = k0 + step·j
+  out.c1 = line.c1 + fit.c1 / step;
+  out.c0 = line.at(out.s_ref) + fit.c0;
+  if (keep_points) {
+    double* s = w_.s + w_.stride * e;
+    double* t = w_.t + w_.stride * e;
+    std::size_t i = 0;
+    const __m128d lc0 = _mm_set1_pd(line.c0), lc1 = _mm_set1_pd(line.c1);
+    const __m128d vref = _mm_set1_pd(line.s_ref), two = _mm_set1_pd(2.0 * step);
+    __m128d kv = _mm_setr_pd(k0, k0 + step);
+    for (; i + 2 <= n; i += 2) {
+      const __m128 dv = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(d + i)));
+      _mm_storeu_pd(s + i, kv);
+      _mm_storeu_pd(t + i, _mm_add_pd(_mm_add_pd(lc0, _mm_mul_pd(lc1, _mm_sub_pd(kv, vref))),
+                                      _mm_cvtps_pd(dv)));
+      kv = _mm_add_pd(kv, two);
+    }
+    for (; i < n; ++i) {
+      const double k = k0 + static_cast<double>(step) * static_cast<double>(i);
+      s[i] = k;
+      t[i] = line.c0 + line.c1 * (k - line.s_ref) + d[i];
+    }
+  }
+  line = out;
+  return true;
+#else
+  (void)e, (void)line, (void)s_lo, (void)step, (void)n, (void)b, (void)f, (void)keep_points;
+  return false;
+#endif
+}
+
+#if defined(__SSE2__)
+EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, double sum_jd) noexcept {
+  const EdgeFitOptions options;
+  EdgeLine line;
+  line.points = static_cast<int>(n);
+  std::uint8_t* inlier = w_.inlier;  // set once a point is about to go
+  float* res = w_.residual_f;
+  if (n < 2) return line;
+  const double dn = static_cast<double>(n);
+  const double sj = dn * (dn - 1.0) / 2.0;
+  const double sjj = (dn - 1.0) * dn * (2.0 * dn - 1.0) / 6.0;
+  const auto solve = [&line](double w, double s1, double s2, double t1, double st) {
+    if (w < 2.0) return false;
+    const double ms = s1 / w;
+    const double mt = t1 / w;
+    const double sss = s2 - s1 * ms;
+    const double sst = st - s1 * mt;
+    line.s_ref = ms;
+    line.c0 = mt;
+    line.c1 = sss > 0.0 ? sst / sss : 0.0;
+    line.inliers = static_cast<int>(w);
+    return true;
+  };
+  solve(dn, sj, sjj, sum_d, sum_jd);
+  const auto residual_at = [&line](std::size_t j, float dj) {
+    return static_cast<double>(dj) - line.at(static_cast<double>(j));
+  };
+  const double k = options.reject_sigmas * 1.4826;
+  bool all = true;
+  double all_sum_sq = 0.0;
+  for (int pass = 0; pass < 2; ++pass) {
+    std::size_t count = 0;
+    if (all) {
+      // |r| in floats, 4 at a time; the largest and Σr².
+      const float a = static_cast<float>(line.c0 - line.c1 * line.s_ref);
+      const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(static_cast<float>(line.c1));
+      const __m128 magnitude = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+      __m128 jv = _mm_setr_ps(0, 1, 2, 3);
+      __m128 largest4 = _mm_setzero_ps(), sq4 = _mm_setzero_ps();
+      std::size_t i = 0;
+      for (; i + 4 <= n; i += 4) {
+        const __m128 r = _mm_sub_ps(_mm_loadu_ps(d + i), _mm_add_ps(va, _mm_mul_ps(vb, jv)));
+        const __m128 mag = _mm_and_ps(r, magnitude);
+        _mm_storeu_ps(res + i, mag);
+        largest4 = _mm_max_ps(largest4, mag);
+        sq4 = _mm_add_ps(sq4, _mm_mul_ps(r, r));
+        jv = _mm_add_ps(jv, _mm_set1_ps(4.0F));
+      }
+      alignas(16) float l4[4], q4[4];
+      _mm_store_ps(l4, largest4);
+      _mm_store_ps(q4, sq4);
+      float largest = std::max(std::max(l4[0], l4[1]), std::max(l4[2], l4[3]));
+      all_sum_sq = static_cast<double>(q4[0]) + q4[1] + q4[2] + q4[3];
+      for (; i < n; ++i) {
+        const float r = d[i] - (a + static_cast<float>(line.c1) * static_cast<float>(i));
+        res[i] = std::abs(r);
+        largest = std::max(largest, res[i]);
+        all_sum_sq += static_cast<double>(r) * r;
+      }
+      count = n;
+      if (largest <= options.min_tolerance_px) break;
+      // As fit_edge_line(): every point stays when at most half have k·r below the largest.
+      const __m128 vk = _mm_set1_ps(static_cast<float>(k));
+      const __m128 vl = _mm_set1_ps(largest);
+      __m128i below4 = _mm_setzero_si128();
+      std::size_t j = 0;
+      for (; j + 4 <= n; j += 4) {
+        below4 = _mm_sub_epi32(
+            below4, _mm_castps_si128(_mm_cmplt_ps(_mm_mul_ps(vk, _mm_loadu_ps(res + j)), vl)));
+      }
+      alignas(16) std::int32_t b4[4];
+      _mm_store_si128(reinterpret_cast<__m128i*>(b4), below4);
+      std::size_t below = static_cast<std::size_t>(b4[0] + b4[1] + b4[2] + b4[3]);
+      for (; j < n; ++j) below += static_cast<float>(k) * res[j] < largest ? 1u : 0u;
+      if (below <= n / 2) break;
+    } else {
+      for (std::size_t i = 0; i < n; ++i) {
+        res[count] = static_cast<float>(std::abs(residual_at(i, d[i])));
+        count += inlier[i];
+      }
+    }
+    float* middle = res + count / 2;
+    std::nth_element(res, middle, res + count);
+    const double gate = std::max(k * static_cast<double>(*middle), options.min_tolerance_px);
+    if (all) std::fill(inlier, inlier + n, std::uint8_t{1});
+    // The gate on every point, 4 at a time; the kept points' sums are every point's less the
+    // rejected ones' (a few), in doubles.
+    bool changed = false;
+    double rw = 0, rs1 = 0, rs2 = 0, rt1 = 0, rst = 0;
+    const auto reject = [&](std::size_t i) {
+      const double x = static_cast<double>(i);
+      rw += 1.0;
+      rs1 += x;
+      rs2 += x * x;
+      rt1 += static_cast<double>(d[i]);
+      rst += x * static_cast<double>(d[i]);
+    };
+    {
+      const float a = static_cast<float>(line.c0 - line.c1 * line.s_ref);
+      const float b = static_cast<float>(line.c1);
+      const float g = static_cast<float>(gate);
+      const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(b), vg = _mm_set1_ps(g);
+      const __m128 magnitude = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+      __m128 jv = _mm_setr_ps(0, 1, 2, 3);
+      std::size_t i = 0;
+      for (; i + 4 <= n; i += 4) {
+        const __m128 r = _mm_sub_ps(_mm_loadu_ps(d + i), _mm_add_ps(va, _mm_mul_ps(vb, jv)));
+        const int keep = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(r, magnitude), vg));
+        for (std::size_t l = 0; l < 4; ++l) {
+          const std::uint8_t flag = static_cast<std::uint8_t>((keep >> l) & 1);
+          changed = changed || flag != inlier[i + l];
+          inlier[i + l] = flag;
+        }
+        if (keep != 0xf) {
+          for (std::size_t l = 0; l < 4; ++l) {
+            if (((keep >> l) & 1) == 0) reject(i + l);
+          }
+        }
+        jv = _mm_add_ps(jv, _mm_set1_ps(4.0F));
+      }
+      for (; i < n; ++i) {
+        const float r = d[i] - (a + b * static_cast<float>(i));
+        const std::uint8_t flag = std::abs(r) <= g ? 1 : 0;
+        changed = changed || flag != inlier[i];
+        inlier[i] = flag;
+        if (flag == 0) reject(i);
+      }
+    }
+    if (!changed) break;
+    all = false;
+    if (!solve(dn - rw, sj - rs1, sjj - rs2, sum_d - rt1, sum_jd - rst)) return line;
+  }
+  if (all) {
+    line.rms_px = line.inliers > 2 ? std::sqrt(all_sum_sq / (line.inliers - 2)) : 0.0;
+    return line;
+  }
+  double total = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double r = residual_at(i, d[i]);
+    total += inlier[i] ? r * r : 0.0;
+  }
+  line.rms_px = line.inliers > 2 ? std::sqrt(total / (line.inliers - 2)) : 0.0;
+  return line;
+}
+#endif
+
+void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
+                            std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
+  bordered_ = true;
+  const bool along_x = kAlongX[e];
+  const bool after = kFeatureAfter[e];
+  const int away = after ? -1 : 1;  // towards the substrate along t
+  const std::size_t base = w_.stride * e;
+  double* s = w_.s + base;
+  double* t = w_.t + base;
+  double* half = w_.half + base;
+  double* sums = w_.sums + base;
+  double* outside = w_.outside + base;
+  n = 0;
+  for (int k = s_lo; k <= s_hi && n < w_.stride; k += step) {
+    const PixelLine pl = profile(image_, along_x, k);
+    const double t0 = line.at(k);
+    // Near the image border the window shrinks symmetrically: the blur tails it cuts off then
+    // cancel, where filling the missing pixels with the substrate level would not.
+    const double hk = std::min({h_, t0 + 0.5, pl.last + 0.5 - t0});
+    if (hk < 0.5) continue;
+    const WindowSum sum = window_sum(pl, t0 - hk, t0 + hk);
+    s[n] = k;
+    t[n] = t0;
+    half[n] = hk;
+    sums[n] = sum.inside;
+    outside[n] = sum.outside_length;
+    ++n;
+    // Levels from the two pixels just beyond the window on each side.
+    const int ub = floor_int(t0 + away * (h_ + 1.0) + 0.5);
+    const int uf = floor_int(t0 - away * (h_ + 1.0) + 0.5);
+    for (int j = 0; j < 2; ++j) {
+      if (pl.inside(ub + away * j)) sub.add(k, pl.origin[(ub + away * j) * pl.step]);
+      if (pl.inside(uf - away * j)) fea.add(k, pl.origin[(uf - away * j) * pl.step]);
+    }
+  }
+}
+
+bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
+                          std::size_t& n, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+  const bool along_x = kAlongX[e];
+  const double h = h_;
+  const std::size_t stride = w_.stride;
+  if (s_hi < s_lo) return false;
+  const int count = (s_hi - s_lo) / step + 1;
+  if (static_cast<std::size_t>(count) > stride || count > 32000) return false;
+  const double t_first = line.at(s_lo);
+  const double t_last = line.at(s_lo + (count - 1) * step);
+  const double t_min = std::min(t_first, t_last);
+  const double t_max = std::max(t_first, t_last);
+  const int extent = along_x ? image_.height() : image_.width();
+  // Pixels u0 - 2 .. u1 + 2 inside the image, with a margin against rounding at the ends.
+  if (!(t_min - h >= 1.5 + 1e-6) || !(t_max + h <= extent - 2.5 - 1e-6)) return false;
+  const std::size_t base = stride * e;
+  double* __restrict s = w_.s + base;
+  double* __restrict t = w_.t + base;
+  double* __restrict half = w_.half + base;
+  double* __restrict sums = w_.sums + base;
+  double* __restrict outside = w_.outside + base;
+  std::int32_t* __restrict whole = w_.grey;
+  std::int32_t* __restrict final = whole + stride;
+  std::int32_t* __restrict first = whole + 2 * stride;
+  std::int32_t* __restrict start = whole + 3 * stride;  // u0: the window's first pixel
+  std::int32_t* __restrict end = whole + 4 * stride;    // u1: its last
+  const double c0 = line.c0;
+  const double c1 = line.c1;
+  const double s_ref = line.s_ref;
+  // With 2h a whole number m of pixels, a window covers u0 .. u0 + m with weights w0, 1, ..,
+  // 1 - w0 (w0 = u0 + ½ + h - t): first - final, whole + final and w0 give its sum.
+  const int whole_m = static_cast<int>(2.0 * h);
+  bool packed = whole_m == 2.0 * h;
+  int i0 = 0;
+#if defined(__SSE2__)
+  {
+    // Two profiles at a time, with the scalar loop's operations in the same order.
+    const __m128d vc0 = _mm_set1_pd(c0), vc1 = _mm_set1_pd(c1), vref = _mm_set1_pd(s_ref);
+    const __m128d vh = _mm_set1_pd(h), vhalf = _mm_set1_pd(0.5);
+    const __m128d dk = _mm_set1_pd(2.0 * step);
+    const __m128i vm = _mm_set1_epi32(whole_m);
+    __m128d k = _mm_setr_pd(s_lo, s_lo + step);
+    __m128i same = _mm_set1_epi32(-1);
+    for (; i0 + 2 <= count; i0 += 2) {
+      const __m128d tk = _mm_add_pd(vc0, _mm_mul_pd(vc1, _mm_sub_pd(k, vref)));
+      _mm_storeu_pd(s + i0, k);
+      _mm_storeu_pd(t + i0, tk);
+      const __m128i u0 = _mm_cvttpd_epi32(_mm_add_pd(_mm_sub_pd(tk, vh), vhalf));
+      const __m128i u1 = _mm_cvttpd_epi32(_mm_add_pd(_mm_add_pd(tk, vh), vhalf));
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(start + i0), u0);
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(end + i0), u1);
+      same = _mm_and_si128(same, _mm_cmpeq_epi32(_mm_sub_epi32(u1, u0), vm));
+      k = _mm_add_pd(k, dk);
+    }
+    // Lanes 2, 3 of the comparisons are 0 == 0.
+    packed = packed && (_mm_movemask_epi8(same) & 0xff) == 0xff;
+  }
+#endif
+  for (int i = i0; i < count; ++i) {
+    const double k = s_lo + i * step;
+    const double tk = c0 + c1 * (k - s_ref);  // line.at(k)
+    s[i] = k;
+    t[i] = tk;
+    // floor_int() of positive values (checked above): truncation.
+    start[i] = static_cast<std::int32_t>(tk - h + 0.5);
+    end[i] = static_cast<std::int32_t>(tk + h + 0.5);
+    packed = packed && end[i] - start[i] == whole_m;
+  }
+  const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
+  const std::ptrdiff_t along = along_x ? step : step * image_.stride();
+  const std::uint8_t* origin = along_x ? image_.data() + s_lo : image_.row(s_lo);
+  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  if (along_x && step == 1) {
+    // A run of columns with the same window rows at a time, row by row.
+    for (int i = 0; i < count;) {
+      const int u0 = start[i];
+      const int u1 = end[i];
+      // The window ends are monotonic in k (the line is; rounding keeps the order), so equal
+      // ends at both extremes mean one run: the usual axis-aligned edge.
+      int j = i + 1;
+      if (start[count - 1] == u0 && end[count - 1] == u1) {
+        j = count;
+      } else {
+        while (j < count && start[j] == u0 && end[j] == u1) ++j;
+      }
+      columns(origin, across, i, j, u0, u1, first, whole, final, low_sum, low_moment, high_sum,
+              high_moment);
+      i = j;
+    }
+  } else {
+    // Profile by profile; the common window of four steps (5 pixels) written out, with the
+    // offsets across the edge held in registers.
+    int i = 0;
+    if (packed && whole_m == 4) {
+      const std::ptrdiff_t o1 = across, o2 = 2 * across, o3 = 3 * across, o4 = 4 * across;
+      const std::ptrdiff_t o5 = 5 * across, o6 = 6 * across;
+      const std::uint8_t* q = origin;
+      for (; i < count; ++i, q += along) {
+        const std::uint8_t* p = q + start[i] * across;
+        first[i] = p[0];
+        final[i] = p[o4];
+        whole[i] = p[o1] + p[o2] + p[o3];
+        const std::int32_t low = p[-o1] + p[-o2];
+        const std::int32_t high = p[o5] + p[o6];
+        low_sum += low;
+        low_moment += static_cast<std::int64_t>(i) * low;
+        high_sum += high;
+        high_moment += static_cast<std::int64_t>(i) * high;
+      }
+    }
+    for (; i < count; ++i) {
+      const int u0 = start[i];
+      const int width = end[i] - u0;
+      const std::uint8_t* p = origin + i * along + u0 * across;
+      first[i] = p[0];
+      final[i] = p[width * across];
+      const std::int32_t low = p[-across] + p[-2 * across];
+      const std::int32_t high = p[(width + 1) * across] + p[(width + 2) * across];
+      int w = 0;
+      if (width == 4) {
+        w = p[across] + p[2 * across] + p[3 * across];
+      } else {
+        for (int u = 1; u < width; ++u) w += p[u * across];
+      }
+      whole[i] = w;
+      low_sum += low;
+      low_moment += static_cast<std::int64_t>(i) * low;
+      high_sum += high;
+      high_moment += static_cast<std::int64_t>(i) * high;
+    }
+  }
+  packed_[e] = packed;
+  if (packed) {
+    // outside: first - final; sums: whole + final; half: u0 + ½ + h.
+    int q = 0;
+#if defined(__SSE2__)
+    const __m128d bias = _mm_set1_pd(0.5 + h);
+    for (; q + 2 <= count; q += 2) {
+      const auto load = [q](const std::int32_t* p) {
+        return _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + q));
+      };
+      const __m128i fi = load(first), fo = load(final), wh = load(whole), st = load(start);
+      _mm_storeu_pd(outside + q, _mm_cvtepi32_pd(_mm_sub_epi32(fi, fo)));
+      _mm_storeu_pd(sums + q, _mm_cvtepi32_pd(_mm_add_epi32(wh, fo)));
+      _mm_storeu_pd(half + q, _mm_add_pd(_mm_cvtepi32_pd(st), bias));
+    }
+#endif
+    for (; q < count; ++q) {
+      outside[q] = first[q] - final[q];
+      sums[q] = whole[q] + final[q];
+      half[q] = start[q] + 0.5 + h;
+    }
+  } else {
+    for (int q = 0; q < count; ++q) {
+      const double lo = t[q] - h;
+      const double hi = t[q] + h;
+      // w0 > 0 always (u0 = floor(lo + ½)); w1 >= 0 but for rounding, where the general path
+      // skips the pixel: a zero weight adds nothing either.
+      const double w0 = start[q] + 0.5 - lo;
+      const double w1 = hi - (end[q] - 0.5);
+      const double w1_used = w1 > 0.0 ? w1 : 0.0;
+      double inside = w0 * first[q];
+      inside += whole[q];
+      inside += w1_used * final[q];
+      sums[q] = inside;
+      half[q] = h;
+      outside[q] = 0.0;
+    }
+  }
+  // Level sums: Σk and Σk² in closed form, k = s_lo + step·i; two level pixels per profile on
+  // each side.
+  const std::int64_t c = count;
+  const std::int64_t a = s_lo;
+  const std::int64_t d = step;
+  const std::int64_t sum_i = c * (c - 1) / 2;
+  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+  const std::int64_t ks = c * a + d * sum_i;
+  const std::int64_t kss = c * a * a + 2 * a * d * sum_i + d * d * sum_ii;
+  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + d * low_moment};
+  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + d * high_moment};
+  // Feature on the +t side: the substrate lies before the window.
+  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  n = static_cast<std::size_t>(count);
+  return true;
+}
+
+void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i, int j, int u0,
+                       int u1, std::int32_t* __restrict first, std::int32_t* __restrict whole,
+                       std::int32_t* __restrict final, std::int64_t& low_sum,
+                       std::int64_t& low_moment, std::int64_t& high_sum,
+                       std::int64_t& high_moment) noexcept {
+  const auto row = [&](int u) { return origin + u * across; };
+#if defined(__SSE2__)
+  if (u1 - u0 <= 129) {  // 16-bit lanes hold the inner sum
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i ones = _mm_set1_epi16(1);
+    const __m128i eight = _mm_set1_epi16(8);
+    const auto load = [&](int u, int q) {
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(row(u) + q));
+    };
+    const auto store32 = [](std::int32_t* p, __m128i lo16, __m128i hi16) {
+      const __m128i z = _mm_setzero_si128();
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm_unpacklo_epi16(lo16, z));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 4), _mm_unpackhi_epi16(lo16, z));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 8), _mm_unpacklo_epi16(hi16, z));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 12), _mm_unpackhi_epi16(hi16, z));
+    };
+    __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
+    int blocks = 0;
+    const auto flush = [&]() {
+      alignas(16) std::int32_t v[4][4];
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
+      for (int l = 0; l < 4; ++l) {
+        low_sum += v[0][l];
+        low_moment += v[1][l];
+        high_sum += v[2][l];
+        high_moment += v[3][l];
+      }
+      ls = lm = hs = hm = zero;
+      blocks = 0;
+    };
+    // Column indices in 16-bit lanes (count <= 32000, checked by the caller).
+    __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
+                                   _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
+    const __m128i sixteen = _mm_set1_epi16(16);
+    int q = i;
+    for (; q + 16 <= j; q += 16) {
+      const __m128i r0 = load(u0, q);
+      const __m128i r1 = load(u1, q);
+      __m128i w_lo = zero, w_hi = zero;
+      for (int u = u0 + 1; u < u1; ++u) {
+        const __m128i r = load(u, q);
+        w_lo = _mm_add_epi16(w_lo, _mm_unpacklo_epi8(r, zero));
+        w_hi = _mm_add_epi16(w_hi, _mm_unpackhi_epi8(r, zero));
+      }
+      const __m128i b1 = load(u0 - 1, q), b2 = load(u0 - 2, q);
+      const __m128i a1 = load(u1 + 1, q), a2 = load(u1 + 2, q);
+      const __m128i low_lo =
+          _mm_add_epi16(_mm_unpacklo_epi8(b1, zero), _mm_unpacklo_epi8(b2, zero));
+      const __m128i low_hi =
+          _mm_add_epi16(_mm_unpackhi_epi8(b1, zero), _mm_unpackhi_epi8(b2, zero));
+      const __m128i high_lo =
+          _mm_add_epi16(_mm_unpacklo_epi8(a1, zero), _mm_unpacklo_epi8(a2, zero));
+      const __m128i high_hi =
+          _mm_add_epi16(_mm_unpackhi_epi8(a1, zero), _mm_unpackhi_epi8(a2, zero));
+      store32(first + q, _mm_unpacklo_epi8(r0, zero), _mm_unpackhi_epi8(r0, zero));
+      store32(final + q, _mm_unpacklo_epi8(r1, zero), _mm_unpackhi_epi8(r1, zero));
+      store32(whole + q, w_lo, w_hi);
+      const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
+      ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
+      hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
+      lm = _mm_add_epi32(
+          lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
+      hm = _mm_add_epi32(
+          hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
+      idx_lo = _mm_add_epi16(idx_lo, sixteen);
+      // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
+      if (++blocks == 16) flush();
+    }
+    flush();
+    i = q;
+  }
+#endif
+  const std::uint8_t* r0 = row(u0);
+  const std::uint8_t* r1 = row(u1);
+  const std::uint8_t* b1 = row(u0 - 1);
+  const std::uint8_t* b2 = row(u0 - 2);
+  const std::uint8_t* a1 = row(u1 + 1);
+  const std::uint8_t* a2 = row(u1 + 2);
+  for (int q = i; q < j; ++q) {
+    first[q] = r0[q];
+    final[q] = r1[q];
+    std::int32_t w = 0;
+    for (int u = u0 + 1; u < u1; ++u) w += row(u)[q];
+    whole[q] = w;
+    const std::int32_t low = b1[q] + b2[q];
+    const std::int32_t high = a1[q] + a2[q];
+    low_sum += low;
+    low_moment += static_cast<std::int64_t>(q) * low;
+    high_sum += high;
+    high_moment += static_cast<std::int64_t>(q) * high;
+  }
+}
+
+LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
+                                    const LevelSums::Line& f) noexcept {
+  using V2 = double __attribute__((vector_size(16)));
+  const std::size_t base = w_.stride * e;
+  const double* __restrict s = w_.s + base;
+  double* __restrict t = w_.t + base;
+  const double* __restrict bias = w_.half + base;
+  const double* __restrict g0 = w_.outside + base;
+  const double* __restrict g1 = w_.sums + base;
+  // t' = t + sign·(inside - h·(b + f)) / (f - b), inside = g1 + w0·g0, w0 = bias - t; the
+  // levels are linear in s.
+  const double sign = kFeatureAfter[e] ? -1.0 : 1.0;
+  const double h = h_;
+  // b + f = p0 + p1·s, sign·(f - b) = q0 + q1·s.
+  const double p1 = b.slope + f.slope;
+  const double p0 = b.mean_v + f.mean_v - b.slope * b.mean_s - f.slope * f.mean_s;
+  const double q1 = sign * (f.slope - b.slope);
+  const double q0 = sign * ((f.mean_v - f.slope * f.mean_s) - (b.mean_v - b.slope * b.mean_s));
+  const double s0 = s[0];
+  const double t0 = t[0];
+  const V2 hp0 = {h * p0, h * p0}, hp1 = {h * p1, h * p1};
+  const V2 vq0 = {q0, q0}, vq1 = {q1, q1};
+  const V2 vs0 = {s0, s0}, vt0 = {t0, t0};
+  V2 ds = {}, dss = {}, dt = {}, dst = {};
+  const auto load = [](const double* p) {
+    V2 v;
+    __builtin_memcpy(&v, p, sizeof v);
+    return v;
+  };
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {
+    const V2 sv = load(s + i);
+    const V2 tv = load(t + i);
+    const V2 w0 = load(bias + i) - tv;
+    const V2 inside = load(g1 + i) + w0 * load(g0 + i);
+    const V2 num = inside - (hp0 + hp1 * sv);
+    const V2 den = vq0 + vq1 * sv;
+    const V2 tp = tv + num / den;
+    __builtin_memcpy(t + i, &tp, sizeof tp);
+    const V2 x = sv - vs0;
+    const V2 y = tp - vt0;
+    ds += x;
+    dss += x * x;
+    dt += y;
+    dst += x * y;
+  }
+  LineSums out{static_cast<double>(n),
+               ds[0] + ds[1],
+               dss[0] + dss[1],
+               dt[0] + dt[1],
+               dst[0] + dst[1],
+               s0,
+               t0};
+  for (; i < n; ++i) {
+    const double inside = g1[i] + (bias[i] - t[i]) * g0[i];
+    const double num = inside - (h * p0 + h * p1 * s[i]);
+    const double den = q0 + q1 * s[i];
+    t[i] = t[i] + num / den;
+    const double x = s[i] - s0;
+    const double y = t[i] - t0;
+    out.s += x;
+    out.ss += x * x;
+    out.t += y;
+    out.st += x * y;
+  }
+  return out;
+}
+
+bool EdgePass::general_positions(std::size_t e, std::size_t n, const LevelSums::Line& b_line,
+                                 const LevelSums::Line& f_line, const Levels* fallback) noexcept {
+  const std::size_t base = w_.stride * e;
+  const double* s = w_.s + base;
+  double* t = w_.t + base;
+  const double* sums = w_.sums + base;
+  const double* outside = w_.outside + base;
+  const double* half = w_.half + base;
+  for (std::size_t i = 0; i < n; ++i) {
+    double b = b_line.at(s[i]);
+    double f = f_line.at(s[i]);
+    if (std::abs(f - b) < 1.0) {
+      if (fallback == nullptr) return false;
+      b = fallback->substrate;
+      f = fallback->feature;
+    }
+    const WindowSum sum{sums[i], 0.0, outside[i]};
+    t[i] = area_edge_position(sum, t[i] - half[i], t[i] + half[i], b, f, kFeatureAfter[e]);
+  }
+  return true;
+}
+
+}  // namespace kiloservo::detect::pass
