@@ -10,6 +10,73 @@
 
 namespace kiloservo::detect::pass {
 
+#if defined(__SSE2__)
+namespace {
+
+// The level pairs of a top or bottom edge, 16 columns a step: the sums Σ pair and moments
+// Σ i·pair of the two pixels before the window (low) and the two after it (high), in 32-bit
+// lanes, added to the 64-bit totals every 16 steps (a moment lane gains at most 4·510·32000 a
+// step: before 2^31) and by flush().
+class LevelPairLanes {
+ public:
+  LevelPairLanes(int first_column, std::int64_t& low_sum, std::int64_t& low_moment,
+                 std::int64_t& high_sum, std::int64_t& high_moment) noexcept
+      : low_sum_(low_sum),
+        low_moment_(low_moment),
+        high_sum_(high_sum),
+        high_moment_(high_moment),
+        idx_lo_(_mm_add_epi16(_mm_set1_epi16(static_cast<short>(first_column)),
+                              _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7))) {}
+
+  // The next 16 columns: b1, b2 the rows one and two before the window, a1, a2 one and two after.
+  void add(__m128i b1, __m128i b2, __m128i a1, __m128i a2) noexcept {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i ones = _mm_set1_epi16(1);
+    const __m128i low_lo = _mm_add_epi16(_mm_unpacklo_epi8(b1, zero), _mm_unpacklo_epi8(b2, zero));
+    const __m128i low_hi = _mm_add_epi16(_mm_unpackhi_epi8(b1, zero), _mm_unpackhi_epi8(b2, zero));
+    const __m128i high_lo = _mm_add_epi16(_mm_unpacklo_epi8(a1, zero), _mm_unpacklo_epi8(a2, zero));
+    const __m128i high_hi = _mm_add_epi16(_mm_unpackhi_epi8(a1, zero), _mm_unpackhi_epi8(a2, zero));
+    const __m128i idx_hi = _mm_add_epi16(idx_lo_, _mm_set1_epi16(8));
+    ls_ = _mm_add_epi32(ls_, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
+    hs_ = _mm_add_epi32(hs_, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
+    lm_ = _mm_add_epi32(
+        lm_, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo_), _mm_madd_epi16(low_hi, idx_hi)));
+    hm_ = _mm_add_epi32(
+        hm_, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo_), _mm_madd_epi16(high_hi, idx_hi)));
+    idx_lo_ = _mm_add_epi16(idx_lo_, _mm_set1_epi16(16));
+    if (++steps_ == 16) flush();
+  }
+
+  void flush() noexcept {
+    alignas(16) std::int32_t v[4][4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls_);
+    _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm_);
+    _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs_);
+    _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm_);
+    for (int l = 0; l < 4; ++l) {
+      low_sum_ += v[0][l];
+      low_moment_ += v[1][l];
+      high_sum_ += v[2][l];
+      high_moment_ += v[3][l];
+    }
+    ls_ = lm_ = hs_ = hm_ = _mm_setzero_si128();
+    steps_ = 0;
+  }
+
+ private:
+  std::int64_t& low_sum_;
+  std::int64_t& low_moment_;
+  std::int64_t& high_sum_;
+  std::int64_t& high_moment_;
+  __m128i idx_lo_;  // the first column of the step, in each of 8 lanes (+ 0 .. 7)
+  __m128i ls_ = _mm_setzero_si128(), lm_ = _mm_setzero_si128(), hs_ = _mm_setzero_si128(),
+          hm_ = _mm_setzero_si128();
+  int steps_ = 0;
+};
+
+}  // namespace
+#endif
+
 bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
                    std::array<int, 4>& count, bool keep_points) noexcept {
   bordered_ = false;
@@ -161,10 +228,6 @@ bool EdgePass::fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_
   const std::uint8_t* origin = image_.data() + s_lo;
   const std::ptrdiff_t across = image_.stride();
   std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
-  const __m128i zero = _mm_setzero_si128();
-  const __m128i ones = _mm_set1_epi16(1);
-  const __m128i eight = _mm_set1_epi16(8);
-  const __m128i sixteen = _mm_set1_epi16(16);
   for (int r = 0; r < run_count; ++r) {
     const int i = runs[2 * r];
     const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
@@ -173,52 +236,13 @@ bool EdgePass::fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_
     const std::uint8_t* b2 = origin + (u0 - 2) * across;
     const std::uint8_t* a1 = origin + (u0 + m + 1) * across;
     const std::uint8_t* a2 = origin + (u0 + m + 2) * across;
-    __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
-    __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
-                                   _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
+    LevelPairLanes pairs(i, low_sum, low_moment, high_sum, high_moment);
     int q = i;
-    int blocks = 0;
-    const auto flush = [&]() {
-      alignas(16) std::int32_t v[4][4];
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
-      for (int l = 0; l < 4; ++l) {
-        low_sum += v[0][l];
-        low_moment += v[1][l];
-        high_sum += v[2][l];
-        high_moment += v[3][l];
-      }
-      ls = lm = hs = hm = zero;
-      blocks = 0;
-    };
     const auto load = [](const std::uint8_t* p) {
       return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
     };
-    for (; q + 16 <= j; q += 16) {
-      const __m128i x1 = load(b1 + q), x2 = load(b2 + q);
-      const __m128i y1 = load(a1 + q), y2 = load(a2 + q);
-      const __m128i low_lo =
-          _mm_add_epi16(_mm_unpacklo_epi8(x1, zero), _mm_unpacklo_epi8(x2, zero));
-      const __m128i low_hi =
-          _mm_add_epi16(_mm_unpackhi_epi8(x1, zero), _mm_unpackhi_epi8(x2, zero));
-      const __m128i high_lo =
-          _mm_add_epi16(_mm_unpacklo_epi8(y1, zero), _mm_unpacklo_epi8(y2, zero));
-      const __m128i high_hi =
-          _mm_add_epi16(_mm_unpackhi_epi8(y1, zero), _mm_unpackhi_epi8(y2, zero));
-      const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
-      ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
-      hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
-      lm = _mm_add_epi32(
-          lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
-      hm = _mm_add_epi32(
-          hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
-      idx_lo = _mm_add_epi16(idx_lo, sixteen);
-      // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
-      if (++blocks == 16) flush();
-    }
-    flush();
+    for (; q + 16 <= j; q += 16) pairs.add(load(b1 + q), load(b2 + q), load(a1 + q), load(a2 + q));
+    pairs.flush();
     for (; q < j; ++q) {
       const std::int32_t low = b1[q] + b2[q];
       const std::int32_t high = a1[q] + a2[q];
@@ -850,8 +874,6 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
 #if defined(__SSE2__)
   if (u1 - u0 <= 129) {  // 16-bit lanes hold the inner sum
     const __m128i zero = _mm_setzero_si128();
-    const __m128i ones = _mm_set1_epi16(1);
-    const __m128i eight = _mm_set1_epi16(8);
     const auto load = [&](int u, int q) {
       return _mm_loadu_si128(reinterpret_cast<const __m128i*>(row(u) + q));
     };
@@ -862,27 +884,8 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
       _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 8), _mm_unpacklo_epi16(hi16, z));
       _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 12), _mm_unpackhi_epi16(hi16, z));
     };
-    __m128i ls = zero, lm = zero, hs = zero, hm = zero;  // 32-bit lanes
-    int blocks = 0;
-    const auto flush = [&]() {
-      alignas(16) std::int32_t v[4][4];
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[0]), ls);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[1]), lm);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs);
-      _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm);
-      for (int l = 0; l < 4; ++l) {
-        low_sum += v[0][l];
-        low_moment += v[1][l];
-        high_sum += v[2][l];
-        high_moment += v[3][l];
-      }
-      ls = lm = hs = hm = zero;
-      blocks = 0;
-    };
     // Column indices in 16-bit lanes (count <= 32000, checked by the caller).
-    __m128i idx_lo = _mm_add_epi16(_mm_set1_epi16(static_cast<short>(i)),
-                                   _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7));
-    const __m128i sixteen = _mm_set1_epi16(16);
+    LevelPairLanes pairs(i, low_sum, low_moment, high_sum, high_moment);
     int q = i;
     for (; q + 16 <= j; q += 16) {
       const __m128i r0 = load(u0, q);
@@ -895,29 +898,12 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
       }
       const __m128i b1 = load(u0 - 1, q), b2 = load(u0 - 2, q);
       const __m128i a1 = load(u1 + 1, q), a2 = load(u1 + 2, q);
-      const __m128i low_lo =
-          _mm_add_epi16(_mm_unpacklo_epi8(b1, zero), _mm_unpacklo_epi8(b2, zero));
-      const __m128i low_hi =
-          _mm_add_epi16(_mm_unpackhi_epi8(b1, zero), _mm_unpackhi_epi8(b2, zero));
-      const __m128i high_lo =
-          _mm_add_epi16(_mm_unpacklo_epi8(a1, zero), _mm_unpacklo_epi8(a2, zero));
-      const __m128i high_hi =
-          _mm_add_epi16(_mm_unpackhi_epi8(a1, zero), _mm_unpackhi_epi8(a2, zero));
       store32(first + q, _mm_unpacklo_epi8(r0, zero), _mm_unpackhi_epi8(r0, zero));
       store32(final + q, _mm_unpacklo_epi8(r1, zero), _mm_unpackhi_epi8(r1, zero));
       store32(whole + q, w_lo, w_hi);
-      const __m128i idx_hi = _mm_add_epi16(idx_lo, eight);
-      ls = _mm_add_epi32(ls, _mm_madd_epi16(_mm_add_epi16(low_lo, low_hi), ones));
-      hs = _mm_add_epi32(hs, _mm_madd_epi16(_mm_add_epi16(high_lo, high_hi), ones));
-      lm = _mm_add_epi32(
-          lm, _mm_add_epi32(_mm_madd_epi16(low_lo, idx_lo), _mm_madd_epi16(low_hi, idx_hi)));
-      hm = _mm_add_epi32(
-          hm, _mm_add_epi32(_mm_madd_epi16(high_lo, idx_lo), _mm_madd_epi16(high_hi, idx_hi)));
-      idx_lo = _mm_add_epi16(idx_lo, sixteen);
-      // A moment lane gains at most 4·510·32000 per block: flush before 2^31.
-      if (++blocks == 16) flush();
+      pairs.add(b1, b2, a1, a2);
     }
-    flush();
+    pairs.flush();
     i = q;
   }
 #endif
