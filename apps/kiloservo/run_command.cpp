@@ -21,6 +21,7 @@
 #include "kiloservo/io/atomic_file.hpp"
 #include "kiloservo/io/line_plot.hpp"
 #include "kiloservo/runtime/runtime.hpp"
+#include "loop_summary.hpp"
 
 namespace kiloservo::apps {
 namespace {
@@ -30,19 +31,14 @@ constexpr int kMaxSkippedFrames = 5;
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_sigint(int /*signal*/) { g_interrupted.store(true); }
 
-nlohmann::json figure(const std::optional<double>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
-
 nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
                             const std::string& camera_text, double hold_s) {
   const auto& l = r.loop;
-  nlohmann::json j;
+  // The loop's figures; settle_ms_p50 stays null (it needs the target's truth: see `simulate`).
+  nlohmann::json j = loop_summary_json(l);
   j["camera"] = camera_text;
   j["mode"] = job.mode;
   j["duration_s"] = job.duration_s;
-  j["frames"] = l.frames.size();
-  j["frames_lost"] = l.frames_lost;
   j["frames_expected"] = r.frames_expected;
   j["frames_complete"] = r.frames_complete;
   j["frames_incomplete"] = r.frames_incomplete;
@@ -53,11 +49,6 @@ nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
           : 0.0;
   j["frame_rate_fps"] = r.frame_rate_fps;
   j["packet_loss"] = job.packet_loss;
-  j["detect_us_p50"] = l.detect_us_p50;
-  j["detect_us_p99"] = l.detect_us_p99;
-  j["loop_latency_us_p50"] = l.loop_latency_us_p50;
-  j["loop_latency_us_p99"] = l.loop_latency_us_p99;
-  j["loop_latency_us_max"] = l.loop_latency_us_max;
   j["exposure_to_command_us_p50"] = r.exposure_to_command.p50_us;
   j["exposure_to_command_us_p99"] = r.exposure_to_command.p99_us;
   j["exposure_to_command_us_max"] = r.exposure_to_command.max_us;
@@ -65,14 +56,6 @@ nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
   j["processing_us_p99"] = r.processing.p99_us;
   j["processing_us_max"] = r.processing.max_us;
   j["deadline_misses"] = r.deadline_misses;
-  j["encoder_error_um_rms"] = figure(l.encoder_error_um_rms);
-  j["tracking_error_um_rms"] = figure(l.tracking_error_um_rms);
-  j["tracking_error_um_max"] = figure(l.tracking_error_um_max);
-  j["feature_velocity_error_pct_max"] = figure(l.feature_velocity_error_pct_max);
-  j["settle_ms_p50"] = nullptr;  // needs the target's truth: see `simulate`
-  j["faults"] = l.faults;
-  j["first_fault"] =
-      l.first_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(l.first_fault);
   j["stop_reason"] =
       r.stop_reason.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.stop_reason);
   j["realtime_active"] = r.realtime.active;

@@ -16,6 +16,7 @@
 #include "kiloservo/control/closed_loop.hpp"
 #include "kiloservo/io/atomic_file.hpp"
 #include "kiloservo/io/line_plot.hpp"
+#include "loop_summary.hpp"
 
 namespace kiloservo::apps {
 namespace {
@@ -27,30 +28,11 @@ struct SimulateOptions {
   std::string report;
 };
 
-nlohmann::json figure(const std::optional<double>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
-
 nlohmann::json summary_json(const control::ClosedLoopResult& r, const std::string& mode,
                             double duration_s) {
-  nlohmann::json j;
+  nlohmann::json j = loop_summary_json(r);
   j["mode"] = mode;
   j["duration_s"] = duration_s;
-  j["frames"] = r.frames.size();
-  j["frames_lost"] = r.frames_lost;
-  j["detect_us_p50"] = r.detect_us_p50;
-  j["detect_us_p99"] = r.detect_us_p99;
-  j["loop_latency_us_p50"] = r.loop_latency_us_p50;
-  j["loop_latency_us_p99"] = r.loop_latency_us_p99;
-  j["loop_latency_us_max"] = r.loop_latency_us_max;
-  j["encoder_error_um_rms"] = figure(r.encoder_error_um_rms);
-  j["tracking_error_um_rms"] = figure(r.tracking_error_um_rms);
-  j["tracking_error_um_max"] = figure(r.tracking_error_um_max);
-  j["feature_velocity_error_pct_max"] = figure(r.feature_velocity_error_pct_max);
-  j["settle_ms_p50"] = figure(r.settle_ms_p50);
-  j["faults"] = r.faults;
-  j["first_fault"] =
-      r.first_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.first_fault);
   j["feature_crossings"] = r.crossings.size();
   j["steps"] = r.steps.size();
   j["real_time_factor"] = r.wall_s > 0 ? duration_s / r.wall_s : 0.0;

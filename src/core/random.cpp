@@ -141,17 +141,6 @@ void Xoshiro256ppx4::fill(std::uint32_t* out, std::size_t n) noexcept {
   fill_lanes(s_, out, n);
 }
 
-void NormalSampler::fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept {
-  Xoshiro256ppx4 lanes(rng);
-  constexpr std::size_t kBlock = 256;
-  std::uint32_t bits[kBlock];
-  for (std::size_t i = 0; i < n; i += kBlock) {
-    const std::size_t count = n - i < kBlock ? n - i : kBlock;
-    lanes.fill(bits, count);
-    for (std::size_t k = 0; k < count; ++k) out[i + k] = from_bits(rng, bits[k]);
-  }
-}
-
 double NormalSampler::edge(Xoshiro256pp& rng, std::int32_t hz, std::size_t layer) const noexcept {
   const Tables& t = *t_;
   for (;;) {

@@ -40,11 +40,14 @@ TEST(Random, NormalSamplerHasUnitMomentsAndGaussianTails) {
   EXPECT_NEAR(static_cast<double>(beyond35) / kN, 4.6525e-4, 0.00006);  // the ziggurat's tail
 }
 
-TEST(Random, FilledNormalsHaveUnitMomentsAndGaussianTails) {
+TEST(Random, BinnedNormalsHaveUnitMomentsAndGaussianTails) {
   Xoshiro256pp rng(4321);
+  Xoshiro256ppx4 lanes(rng);
   const NormalSampler normal;
-  std::vector<float> v(2'000'001);
-  normal.fill(rng, v.data(), v.size());
+  std::vector<std::uint32_t> bits(2'000'001);
+  lanes.fill(bits.data(), bits.size());
+  std::vector<float> v(bits.size());
+  for (std::size_t i = 0; i < v.size(); ++i) v[i] = normal.from_bits(rng, bits[i]);
   double s1 = 0, s2 = 0, s4 = 0;
   std::size_t beyond2 = 0, beyond35 = 0;
   for (const float f : v) {

@@ -74,11 +74,12 @@ class Xoshiro256ppx4 {
   std::uint64_t s_[4][4]{};  // [word][lane]
 };
 
-// Standard normal deviates. operator() uses the ziggurat method (exact). fill() is for bulk
-// noise (a camera frame's pixels): inverse-CDF sampling on 4096 equal-probability bins, two
-// deviates per 64-bit draw — each bin's probability is exact, the density inside a bin is taken
-// as flat (a Kolmogorov distance below 1e-5), and the two outer bins (|x| > 3.37) draw from the
-// exact Gaussian tail. The tables are built once per process, at the first construction.
+// Standard normal deviates. operator() uses the ziggurat method (exact). from_bits() is for bulk
+// noise (a camera frame's pixels, the bits from a Xoshiro256ppx4): inverse-CDF sampling on 4096
+// equal-probability bins, one deviate per 32-bit word — each bin's probability is exact, the
+// density inside a bin is taken as flat (a Kolmogorov distance below 1e-5), and the two outer bins
+// (|x| > 3.37) draw from the exact Gaussian tail. The tables are built once per process, at the
+// first construction.
 class NormalSampler {
  public:
   static constexpr int kBinBits = 12;
@@ -103,14 +104,10 @@ class NormalSampler {
     return draw(rng, static_cast<std::int32_t>(static_cast<std::uint32_t>(bits >> 32)), layer);
   }
 
-  // n deviates. The bits come from a Xoshiro256ppx4 seeded from `rng`; `rng` itself draws the
-  // seeds and the rare tails.
-  void fill(Xoshiro256pp& rng, float* out, std::size_t n) const noexcept;
-
-  // fill()'s table, for vector code: bin k covers [Φ⁻¹(k/kBins), Φ⁻¹((k+1)/kBins)).
+  // from_bits()' table, for vector code: bin k covers [Φ⁻¹(k/kBins), Φ⁻¹((k+1)/kBins)).
   [[nodiscard]] const Tables::Bin* bins() const noexcept { return t_->bins.data(); }
 
-  // The deviate of 32 uniform bits (fill()'s mapping): the top 12 choose the bin, the other 20
+  // The deviate of 32 uniform bits: the top 12 choose the bin, the other 20
   // the place inside it; the two outer bins draw their exact tail from `rng`.
   float from_bits(Xoshiro256pp& rng, std::uint32_t u) const noexcept {
     const std::uint32_t bin = u >> (32 - kBinBits);
