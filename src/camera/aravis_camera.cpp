@@ -170,8 +170,18 @@ Expected<void> AravisCamera::start() {
       const double retention_s =
           m.config.frame_retention_s >= 0.0 ? m.config.frame_retention_s : 1.5 * m.period_s;
       const auto retention_us = static_cast<guint>(std::max(100.0, retention_s * 1e6));
+      // The socket holds 16 frames (at least 1 MiB; the kernel caps it at net.core.rmem_max):
+      // a receiving thread held off the CPU for a few periods catches up instead of the kernel
+      // dropping the packets meanwhile (Aravis' default holds one frame).
+      const auto payload_bytes = static_cast<gint>(arv_camera_get_payload(m.camera, nullptr));
+      g_object_set(m.stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED,
+                   "socket-buffer-size", std::max(1 << 20, 16 * payload_bytes), nullptr);
+      // The packet timeout is at least 1 ms: while a frame is open, Aravis' receiving thread
+      // polls its socket with that timeout in whole milliseconds, and below 1 ms that is
+      // poll(0), a busy loop. On a 2-core host it starved the virtual camera's sending thread:
+      // a frame's data packets came after its leader by more than the retention.
       g_object_set(m.stream, "frame-retention", retention_us, "packet-timeout",
-                   static_cast<guint>(std::max(500.0, 0.5 * m.period_s * 1e6)), "packet-resend",
+                   static_cast<guint>(std::max(1000.0, 0.5 * m.period_s * 1e6)), "packet-resend",
                    m.config.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS
                                           : ARV_GV_STREAM_PACKET_RESEND_NEVER,
                    nullptr);

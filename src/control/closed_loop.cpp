@@ -89,6 +89,9 @@ Expected<ServoLoop> ServoLoop::create(const ClosedLoopConfig& cfg) {
   encoder::FrameEncoderConfig fec;
   fec.encoder.pitch_x_um = cfg.scene.pattern.pitch_x_um;
   fec.encoder.pitch_y_um = cfg.scene.pattern.pitch_y_um;
+  // The guard's unexplained acceleration: the model's force uncertainty on the lighter axis.
+  fec.encoder.model_error_um_s2 =
+      cfg.control.model_error_n / std::min(cfg.stage.x.mass_kg, cfg.stage.y.mass_kg) * 1e6;
   auto frame_encoder = encoder::FrameEncoder::create(fec, *s.camera_, cfg.scene.camera.width_px,
                                                      cfg.scene.camera.height_px);
   if (!frame_encoder) return frame_encoder.error();
@@ -133,6 +136,7 @@ void ServoLoop::reset() noexcept {
   holding_ = false;
   stop_velocity_um_s_ = hold_velocity_um_s_ = {};
   command_from_s_ = -std::numeric_limits<double>::infinity();
+  command_t_s_ = -std::numeric_limits<double>::infinity();
   brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
   holds_ = resumed_ = 0;
   faults_ = 0;
@@ -246,10 +250,17 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
   const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
   if (finite(v) && finite(out_.force_n)) {
     command_from_s_ = std::max(command_from_s_, t + delay_s_);
+    command_t_s_ = t;
     encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
                                 model_acceleration(out_.force_n.y, v.y, my_)},
                                command_from_s_);
   }
+}
+
+void ServoLoop::applied(double t_s) noexcept {
+  if (!(t_s > command_from_s_) || !std::isfinite(t_s) || command_t_s_ != last_t_s_) return;
+  command_from_s_ = t_s;
+  encoder_->retime_acceleration(t_s);
 }
 
 // The brake's open-loop model steps by the time since its last command (frames handled in a
@@ -283,7 +294,6 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   }
   if (!holding_) {
     holding_ = true;
-    hold_resynced_ = false;
     brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
     ++holds_;
     const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
@@ -327,11 +337,12 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   last_meas_um_ = eo.position_um;
   last_velocity_um_s_ = eo.velocity_um_s;
   if (holding_ && !stop_active_ && fault == nullptr) {
-    // Frames are back and the position re-acquired: brake on to rest (from the velocity measured
-    // at the first frame back, then open loop as the controlled stop), then servo from there.
-    if (!hold_resynced_ && enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
+    // Frames are back and the position re-acquired: brake on to rest from the velocity each
+    // frame measures (open loop only across frames without a measurement: the brake's model
+    // alone overshoots rest when its commands go out late), then servo from there.
+    const bool moving = hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0;
+    if (moving && enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
       hold_velocity_um_s_ = eo.velocity_um_s;
-      hold_resynced_ = true;
     }
     if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
       out_.force_n =

@@ -36,6 +36,9 @@ void bind(io::ConfigSchema& s, ControlConfig& c) {
         "constant velocity: ramp from rest to the set speed, s");
   s.add("control.stop_decel_m_s2", &c.stop_decel_m_s2, Bounds{0.01, 1000, true},
         "controlled stop: braking deceleration, m/s^2");
+  s.add("control.model_error_n", &c.model_error_n, Bounds{0, 1e5},
+        "largest force the plant model does not explain, N (the encoder's guard across lost "
+        "frames)");
 }
 
 Error validate(const ControlConfig& c, double frame_period_s, double exposure_s) {

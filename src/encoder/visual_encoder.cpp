@@ -114,6 +114,12 @@ void VisualEncoder::set_acceleration(Vec2 a, double from_t_s) noexcept {
   segments_[n_segments_++] = {from_t_s, a};
 }
 
+void VisualEncoder::retime_acceleration(double from_t_s) noexcept {
+  if (n_segments_ == 0 || !std::isfinite(from_t_s)) return;
+  const Vec2 a = segments_[--n_segments_].a_um_s2;
+  set_acceleration(a, from_t_s);
+}
+
 void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept {
   dx = dv = {};
   for (std::size_t i = 0; i < n_segments_; ++i) {

@@ -145,8 +145,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     if (!ring.push(r)) ++dropped;
   };
 
-  double next_tick = 0.0;    // while braking without frames: the next brake command
-  double stall_from = -1.0;  // the arrival before a silence (negative: none)
+  double next_tick = 0.0;     // while braking without frames: the next brake command
+  double stall_from = -1.0;   // the arrival before a silence (negative: none)
+  double grace_until = -1.0;  // after the loop thread itself stalled: the camera's one period
   bool relock_failed = false, late = false;
   double relock_stall_ms = 0.0;
   double run_up_from = 0.0;
@@ -156,7 +157,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       servo->stop("interrupted", last_t);
       end = End::kInterrupt;
     }
-    const double deadline = stall_from >= 0.0 ? next_tick : last_arrival + cfg.watchdog_periods * T;
+    const double deadline = stall_from >= 0.0    ? next_tick
+                            : grace_until >= 0.0 ? grace_until
+                                                 : last_arrival + cfg.watchdog_periods * T;
     const double timeout =
         have_first ? std::max(0.0, deadline - host_now_s()) : cfg.first_frame_timeout_s;
     const FrameStatus status = source.next(frame, timeout);
@@ -166,11 +169,19 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       break;
     }
     if (status == FrameStatus::kTimeout) {
+      // The wait itself overslept: the loop thread was not running (a host or hypervisor
+      // stall), and a camera on the same host was stalled with it. It gets one period to send
+      // its next frame before the brake: a brake is a stop and a run-up, and its commanded
+      // motion widens the encoder's uncertainty for the re-acquisition.
+      if (stall_from < 0.0 && grace_until < 0.0 && got - deadline > T) {
+        ++res.loop_stalls;
+        grace_until = got + T;
+        continue;
+      }
       // No frame for watchdog_periods (or one more period of a hold): brake now.
       if (stall_from < 0.0) {
         stall_from = last_arrival;
         ++res.camera_stalls;
-        if (got - deadline > T) ++res.loop_stalls;  // the wait itself overslept
       }
       if (got - last_arrival > cfg.hold_s) {
         if (end == End::kDuration) end = End::kCamera;
@@ -180,7 +191,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       servo->hold(t);
       const control::ServoOutput& so = servo->output();
       const double tc = host_now_s();
-      if (stage != nullptr) stage->command(so.force_n, tc);
+      if (stage != nullptr) {
+        stage->command(so.force_n, tc);
+        servo->applied(tc - t0);  // late after a stall: the encoder predicts from when it went out
+      }
       ++res.hold_ticks;
       next_tick = got + T;
       LogRecord r;
@@ -201,9 +215,11 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       }
       continue;
     }
+    const bool graced = grace_until >= 0.0;  // that stall is counted already
+    grace_until = -1.0;
     // A frame handed over more than two periods after it arrived: the loop thread was stalled.
     const bool late_now = got - frame.arrival_s > 2.0 * T;
-    if (late_now && !late) ++res.loop_stalls;
+    if (late_now && !late && !graced) ++res.loop_stalls;
     late = late_now;
     double stall_ms = 0.0;
     if (stall_from >= 0.0) {
@@ -242,7 +258,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
     const control::ServoOutput& so = servo->output();
     const double tc = host_now_s();
-    if (stage != nullptr) stage->command(so.force_n, tc);
+    if (stage != nullptr) {
+      stage->command(so.force_n, tc);
+      servo->applied(tc - t0);  // late after a stall: the encoder predicts from when it went out
+    }
     source.release();
     if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&
         end == End::kDuration && !relock_failed) {

@@ -146,6 +146,10 @@ class ServoLoop {
   void stop(const char* reason, double t_s) noexcept;
   // No frame (the camera stalled): brake now; step() re-acquires and resumes (see above).
   ServoStatus hold(double t_s) noexcept;
+  // The force of the last step/skip/hold was applied at `t_s` (the loop's clock). Later than the
+  // design delay assumed (a frame handled late, a command after a stall), the encoder's
+  // prediction takes that force's motion from then, the force before it acting until then.
+  void applied(double t_s) noexcept;
 
   [[nodiscard]] const ServoOutput& output() const noexcept { return out_; }
   [[nodiscard]] bool stopping() const noexcept { return stop_active_; }
@@ -183,10 +187,11 @@ class ServoLoop {
   double last_t_s_ = 0.0;
   Vec2 last_meas_um_, last_velocity_um_s_;
   int coast_frames_ = 0, skipped_in_row_ = 0;
-  bool started_ = false, stop_active_ = false, holding_ = false, hold_resynced_ = false;
+  bool started_ = false, stop_active_ = false, holding_ = false;
   Vec2 stop_velocity_um_s_, hold_velocity_um_s_;
   std::uint64_t holds_ = 0, resumed_ = 0;
   double command_from_s_ = 0.0;  // when the last force command acts from
+  double command_t_s_ = -1.0;    // the step that gave it (applied() moves only that one)
   double brake_t_s_ = 0.0;       // the brake's last command (NaN: none yet)
   std::uint64_t faults_ = 0, steps_seen_ = 0;
   const char* first_fault_ = nullptr;

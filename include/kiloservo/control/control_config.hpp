@@ -37,6 +37,13 @@ struct ControlConfig {
   int horizon = 7;               // features planned through (the re-planner's horizon)
   double run_up_s = 0.05;        // quintic velocity ramp from rest to the set speed
   double stop_decel_m_s2 = 2.0;  // braking deceleration of a controlled stop
+  // The plant model's own uncertainty: the largest force on an axis that the model (mass,
+  // viscous and Coulomb friction) does not explain — cable drag, friction beyond the model,
+  // cogging. Over that axis' mass it is the encoder's bound on the unexplained acceleration
+  // across frames that did not come (EncoderConfig::model_error_um_s2, the aliasing guard). The
+  // default is the default stage's Coulomb friction + 0.2 N: the whole friction model wrong, and
+  // more. A stage that breaks the bound between two frames is caught as implausible motion.
+  double model_error_n = 0.5;
 };
 
 void bind(io::ConfigSchema& schema, ControlConfig& control);

@@ -42,6 +42,7 @@ class FrameEncoder {
   void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept {
     encoder_.set_acceleration(acceleration_um_s2, from_t_s);
   }
+  void retime_acceleration(double from_t_s) noexcept { encoder_.retime_acceleration(from_t_s); }
 
   [[nodiscard]] const VisualEncoder& encoder() const noexcept { return encoder_; }
   [[nodiscard]] const detect::TrackingWorkspace& tracking() const noexcept { return tracking_; }

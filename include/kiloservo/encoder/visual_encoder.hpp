@@ -122,6 +122,9 @@ class VisualEncoder {
   // The acceleration commanded from `from_t_s` on (µm/s², the loop's force through the plant
   // model), until the next call; see "The commanded motion" above. Allocation-free.
   void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept;
+  // The last acceleration set acts from `from_t_s` instead: its command went out then (late,
+  // after a stall), and what was commanded before it acted until then.
+  void retime_acceleration(double from_t_s) noexcept;
   // The predicted stage position at time t_s (the last measurement when no velocity is known).
   [[nodiscard]] Vec2 predict_um(double t_s) const noexcept;
   // The predicted velocity at t_s (with the commanded acceleration, if given).
