@@ -46,9 +46,14 @@ struct RunJob {
   double packet_loss = 0.0;
   int packet_size_bytes = 8192;  // jumbo frames, as GigE Vision cameras like the GE680 take
   std::string interface_address = "127.0.0.1";
-  runtime::RealtimeSettings realtime;
+  // A 1 kHz loop on a shared machine needs the real-time scheduler and memory that is not paged
+  // out: asked for by default, each refusal a warning (--rt-priority 0, --no-lock-memory: off).
+  runtime::RealtimeSettings realtime{50, -1, true};
   int camera_cpu = -1;  // virtual camera: its thread's CPU
-  bool table = false;   // a summary table instead of the JSON
+  // Virtual camera, no CPU given, two or more CPUs: the camera's thread (it stands for the
+  // camera's own hardware) on CPU 0, the loop on the last one (--no-pin: neither).
+  bool pin = true;
+  bool table = false;  // a summary table instead of the JSON
 };
 int run_loop_job(const RunJob& job);
 void add_run_options(CLI::App* app, RunJob& job);

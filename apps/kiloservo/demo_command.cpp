@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: MIT
 // kiloservo demo: the default job — the real-time loop against the virtual GigE Vision camera and
 // its simulated stage on the embedded default scene for a few seconds, a summary table on the
-// terminal, and the report directory (summary.json, log.csv, time.png). It asks for SCHED_FIFO
-// (the loop, the camera and Aravis' receiving thread) and warns where that is not permitted.
+// terminal, and the report directory (summary.json, log.csv, time.png). Like `run`, it asks for
+// SCHED_FIFO (the loop, the camera and Aravis' receiving thread), locked memory and a CPU each for
+// the loop and the camera, and warns where that is not permitted.
 #include "command.hpp"
 
 namespace kiloservo::apps {
@@ -14,8 +15,6 @@ Command add_demo_command(CLI::App& parent) {
   job->duration_s = 3.0;
   job->report = "kiloservo-demo";
   job->table = true;
-  // A 1 kHz loop on a shared machine needs the real-time scheduler; refused, it is a warning.
-  job->realtime.fifo_priority = 50;
   auto* app = parent.add_subcommand(
       "demo", "run the loop on the virtual camera and simulated stage for a few seconds");
   add_run_options(app, *job);

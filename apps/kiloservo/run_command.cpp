@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <thread>
 
 #include "command.hpp"
 #include "kiloservo/camera/aravis_camera.hpp"
@@ -156,7 +157,7 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
   std::printf("  %-36s %s (%s resumed, longest %s ms)\n", "camera stalls: braked",
               num("camera_stalls").c_str(), num("stalls_resumed").c_str(),
               num("stall_ms_max").c_str());
-  std::printf("  %-36s %s\n", "  of which the loop thread overslept", num("loop_stalls").c_str());
+  std::printf("  %-36s %s\n", "loop thread stalls (overslept)", num("loop_stalls").c_str());
   std::printf("  %-36s %s\n", "faults", num("faults").c_str());
   for (const auto& a : r.realtime.active) std::printf("  real-time: %s\n", a.c_str());
   if (!r.stop_reason.empty()) std::printf("  stop: %s\n", r.stop_reason.c_str());
@@ -182,12 +183,18 @@ int run_loop_job(const RunJob& job) {
   rc.loop.velocity_um_s = config->task.velocity_um_s;
   rc.loop.duration_s = job.duration_s;
   // Lost or incomplete frames in a row before a controlled stop. The encoder predicts across them
-  // with the commanded motion, its guard bounding the gap (about 5 frames at 1 kHz with the
-  // default model error); at 1 % packet loss (8 packets a frame: ~8 % of frames incomplete) 4 in
-  // a row come every ~3 s of streaming, 6 every ~1.5 h.
+  // with the commanded motion, its guard bounding the gap (about 12 frames at 1 kHz at constant
+  // velocity with the default model error); at 1 % packet loss (8 packets a frame: ~8 % of frames
+  // incomplete) 4 in a row come every ~3 s of streaming, 6 every ~1.5 h.
   rc.loop.max_skipped_frames = kMaxSkippedFrames;
   rc.duration_s = job.duration_s;
   rc.realtime = job.realtime;
+  int camera_cpu = job.camera_cpu;
+  if (const unsigned cpus = std::thread::hardware_concurrency();
+      job.camera == "virtual" && job.pin && cpus >= 2 && rc.realtime.cpu < 0 && camera_cpu < 0) {
+    camera_cpu = 0;
+    rc.realtime.cpu = static_cast<int>(cpus) - 1;
+  }
   RunJob j2 = job;
   j2.mode = mode;
 
@@ -212,7 +219,7 @@ int run_loop_job(const RunJob& job) {
     vc.interface_address = job.interface_address;
     vc.packet_loss = job.packet_loss;
     vc.fifo_priority = job.realtime.fifo_priority;
-    vc.cpu = job.camera_cpu;
+    vc.cpu = camera_cpu;
     auto v = camera::VirtualCamera::create(vc);
     if (!v) return report(cmd, v.error());
     virtual_camera = std::move(*v);
@@ -270,8 +277,9 @@ int run_loop_job(const RunJob& job) {
     result->realtime.warnings.push_back("virtual camera thread: SCHED_FIFO or CPU refused");
   }
   if (virtual_camera && job.realtime.fifo_priority > 0 && !virtual_camera->priority_refused()) {
-    result->realtime.active.push_back("virtual camera thread SCHED_FIFO priority " +
-                                      std::to_string(job.realtime.fifo_priority));
+    result->realtime.active.push_back(
+        "virtual camera thread SCHED_FIFO priority " + std::to_string(job.realtime.fifo_priority) +
+        (camera_cpu >= 0 ? ", on CPU " + std::to_string(camera_cpu) : std::string()));
   }
   if (ac.stream_fifo_priority > 0 && source && dynamic_cast<camera::AravisCamera*>(source.get()) &&
       dynamic_cast<camera::AravisCamera*>(source.get())->stream_warning().empty()) {
@@ -333,12 +341,16 @@ void add_run_options(CLI::App* app, RunJob& job) {
   app->add_option("--interface", job.interface_address,
                   "virtual camera: the IPv4 address to serve on (127.0.0.1: loopback only)");
   app->add_option("--rt-priority", job.realtime.fifo_priority,
-                  "SCHED_FIFO priority of the loop thread (0: off)")
+                  "SCHED_FIFO priority of the loop thread (0: off; default 50)")
       ->check(CLI::Range(0, 99));
   app->add_option("--cpu", job.realtime.cpu, "pin the loop thread to this CPU");
-  app->add_flag("--lock-memory", job.realtime.lock_memory, "mlockall the process");
+  app->add_flag("--lock-memory,!--no-lock-memory", job.realtime.lock_memory,
+                "mlockall the process (default: on)");
   app->add_option("--camera-cpu", job.camera_cpu,
                   "virtual camera: pin its thread (render + send) to this CPU");
+  app->add_flag("!--no-pin", job.pin,
+                "virtual camera: leave the loop and the camera's thread unpinned (default: CPU 0 "
+                "for the camera, the last CPU for the loop)");
 }
 
 Command add_run_command(CLI::App& parent) {

@@ -37,19 +37,40 @@ void LiveStage::reset(double t_s) noexcept {
   if (plant_->stage) plant_->stage->reset();
   force_n_ = {};
   t_s_ = t_s;
+  n_pending_ = 0;
 }
 
-void LiveStage::advance(double t_s) noexcept {
+void LiveStage::integrate_to(double t_s) noexcept {
   const double dt = t_s - t_s_;
   if (dt <= 0.0 || !plant_->stage) return;
   plant_->stage->step(force_n_, dt);
   t_s_ = t_s;
 }
 
+void LiveStage::advance(double t_s) noexcept {
+  std::size_t k = 0;
+  for (; k < n_pending_ && pending_[k].t_s <= t_s; ++k) {
+    integrate_to(pending_[k].t_s);
+    force_n_ = pending_[k].force_n;
+  }
+  for (std::size_t i = k; i < n_pending_; ++i) pending_[i - k] = pending_[i];
+  n_pending_ -= k;
+  integrate_to(t_s);
+}
+
 void LiveStage::command(Vec2 force_n, double t_s) noexcept {
   std::lock_guard lock(mutex_);
-  advance(t_s);
-  force_n_ = force_n;
+  const double t = std::max({t_s, t_s_, n_pending_ > 0 ? pending_[n_pending_ - 1].t_s : t_s});
+  if (n_pending_ == kPending) {  // eight commands ahead of the plant: the oldest acts now
+    force_n_ = pending_[0].force_n;
+    for (std::size_t i = 1; i < n_pending_; ++i) pending_[i - 1] = pending_[i];
+    --n_pending_;
+  }
+  if (t <= t_s_) {
+    force_n_ = force_n;
+    return;
+  }
+  pending_[n_pending_++] = {force_n, t};
 }
 
 void LiveStage::state(double t_s, Vec2& position_um, Vec2& velocity_um_s,

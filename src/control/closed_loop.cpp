@@ -258,7 +258,7 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
 }
 
 void ServoLoop::applied(double t_s) noexcept {
-  if (!(t_s > command_from_s_) || !std::isfinite(t_s) || command_t_s_ != last_t_s_) return;
+  if (!std::isfinite(t_s) || command_t_s_ != last_t_s_) return;
   command_from_s_ = t_s;
   encoder_->retime_acceleration(t_s);
 }

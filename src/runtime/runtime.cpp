@@ -145,8 +145,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     if (!ring.push(r)) ++dropped;
   };
 
-  double next_tick = 0.0;     // while braking without frames: the next brake command
-  double stall_from = -1.0;   // the arrival before a silence (negative: none)
+  double next_tick = 0.0;    // while braking without frames: the next brake command
+  double stall_from = -1.0;  // the arrival before a silence (negative: none)
+  double last_apply = -std::numeric_limits<double>::infinity();  // the stage's last command
   double grace_until = -1.0;  // after the loop thread itself stalled: the camera's one period
   bool relock_failed = false, late = false;
   double relock_stall_ms = 0.0;
@@ -192,8 +193,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       const control::ServoOutput& so = servo->output();
       const double tc = host_now_s();
       if (stage != nullptr) {
-        stage->command(so.force_n, tc);
-        servo->applied(tc - t0);  // late after a stall: the encoder predicts from when it went out
+        // The brake acts as soon as it is sent; the encoder predicts its motion from then.
+        last_apply = std::max(tc, last_apply);
+        stage->command(so.force_n, last_apply);
+        servo->applied(last_apply - t0);
       }
       ++res.hold_ticks;
       next_tick = got + T;
@@ -259,8 +262,12 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     const control::ServoOutput& so = servo->output();
     const double tc = host_now_s();
     if (stage != nullptr) {
-      stage->command(so.force_n, tc);
-      servo->applied(tc - t0);  // late after a stall: the encoder predicts from when it went out
+      // The drive latches the force at the design delay after the exposure (what the controller
+      // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
+      // late): the encoder's prediction takes its motion from then.
+      last_apply = std::max({tc, t0 + t + servo->sample_to_force_delay_s(), last_apply});
+      stage->command(so.force_n, last_apply);
+      servo->applied(last_apply - t0);
     }
     source.release();
     if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&

@@ -253,6 +253,29 @@ TEST(VisualEncoder, WithACommandedAccelerationALongGapStillLatches) {
   EXPECT_TRUE(enc->faulted());
 }
 
+// A command sent later than planned: retime_acceleration() moves its start, and the force
+// before it acts until then (the prediction is the motion as the stage got it).
+TEST(VisualEncoder, ARetimedCommandActsFromItsNewTimeAndThePreviousOneUntilThen) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  enc->set_acceleration({0.0, 0.0}, 0.0);
+  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);  // 5000 µm/s
+  enc->set_acceleration({1e6, 0.0}, 0.0012);
+  enc->set_acceleration({-2e6, 0.0}, 0.0018);
+  enc->retime_acceleration(0.0025);  // the -2 m/s² went out at 2.5 ms, not 1.8 ms
+  // 5 µm/ms for 3 ms, + 1 m/s² from 1.2 to 2.5 ms, then -2 m/s² from 2.5 to 4 ms.
+  const double a1 = 1e6, d1 = 0.0013, a2 = -2e6, d2 = 0.0015;
+  const double expected =
+      5.0 + 5000.0 * 0.003 + 0.5 * a1 * d1 * d1 + a1 * d1 * d2 + 0.5 * a2 * d2 * d2;
+  EXPECT_NEAR(enc->predict_um(0.004).x, expected, 1e-9);
+  EXPECT_NEAR(enc->predict_velocity_um_s(0.004).x, 5000.0 + a1 * d1 + a2 * d2, 1e-6);
+  // Retimed before the command it follows: that one never acted.
+  enc->retime_acceleration(0.0011);
+  EXPECT_NEAR(enc->predict_um(0.004).x, 5.0 + 5000.0 * 0.003 + 0.5 * a2 * 0.0029 * 0.0029, 1e-9);
+}
+
 // The guard is per axis: braking hard along x (the wide pitch) for a gap that the y pitch would
 // not allow passes while y holds still, and x latches against its own pitch.
 TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {

@@ -100,25 +100,36 @@ class VirtualCamera final : public TruthSource {
   std::atomic<bool> priority_refused_{false};
 };
 
-// The simulated stage on the host's clock, shared by the renderer and the controller.
+// The simulated stage on the host's clock, shared by the renderer and the controller. Its drive
+// applies each force command from the time the command names: now, or later, as a drive that
+// latches its commands at a fixed delay after the exposure (the loop's design delay) does.
 class LiveStage {
  public:
   explicit LiveStage(const sim::StageConfig& config);
   ~LiveStage();
   // At rest at the origin, its clock starting at `t_s` (host steady clock).
   void reset(double t_s) noexcept;
-  // Integrates up to `t_s` under the force held, then holds `force_n`.
+  // `force_n` from `t_s` on (host steady clock; a time already past: from now). Commands take
+  // effect in the order given; a later one never acts before an earlier one.
   void command(Vec2 force_n, double t_s) noexcept;
   // Integrates up to `t_s`; the state then.
   void state(double t_s, Vec2& position_um, Vec2& velocity_um_s, Vec2& acceleration_um_s2) noexcept;
 
  private:
   void advance(double t_s) noexcept;
+  void integrate_to(double t_s) noexcept;
   struct Plant;
+  struct Pending {
+    Vec2 force_n;
+    double t_s = 0.0;
+  };
+  static constexpr std::size_t kPending = 8;
   std::unique_ptr<Plant> plant_;
   std::mutex mutex_;
   Vec2 force_n_;
   double t_s_ = 0.0;
+  std::array<Pending, kPending> pending_{};  // commands not yet acting, in time order
+  std::size_t n_pending_ = 0;
 };
 
 }  // namespace kiloservo::camera

@@ -146,9 +146,9 @@ class ServoLoop {
   void stop(const char* reason, double t_s) noexcept;
   // No frame (the camera stalled): brake now; step() re-acquires and resumes (see above).
   ServoStatus hold(double t_s) noexcept;
-  // The force of the last step/skip/hold was applied at `t_s` (the loop's clock). Later than the
-  // design delay assumed (a frame handled late, a command after a stall), the encoder's
-  // prediction takes that force's motion from then, the force before it acting until then.
+  // The force of the last step/skip/hold acts from `t_s` (the loop's clock), not from the design
+  // delay after its frame (a frame handled late, a brake sent at once): the encoder's prediction
+  // takes that force's motion from then, the force before it acting until then.
   void applied(double t_s) noexcept;
 
   [[nodiscard]] const ServoOutput& output() const noexcept { return out_; }

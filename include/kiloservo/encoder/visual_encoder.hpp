@@ -33,11 +33,14 @@
 // commanded motion since the last measurement (piecewise-constant accelerations, integrated
 // exactly), the velocity estimate drops the lag that known acceleration causes, and a_max above is
 // replaced, per axis, by the bound on what the model does not explain: `model_error_um_s2`
-// (2 m/s², e.g. an unmodelled force of 2 N on a 1 kg axis) + `model_error_fraction` (25 %) of the
-// largest acceleration commanded on that axis since the measurement before the last. The
-// uncertainty then grows with that residual, not with the whole acceleration: frames skipped in a
-// row (lost packets) stay within the guard for longer (about 5 at 1 kHz with the defaults, against
-// 2 without a model), and the guard still latches once even a model error of that size could alias.
+// (2 m/s² standalone; the closed loop sets it from control.model_error_n over the lighter axis'
+// mass, 0.5 m/s² by default) + `model_error_fraction` (25 %) of the largest acceleration
+// commanded on that axis since the measurement before the last. The uncertainty then grows with
+// that residual, not with the whole acceleration: frames that do not come (lost packets, a
+// stalled camera) stay within the guard for longer (at 1 kHz about 5 with 2 m/s², 12 with the
+// loop's 0.5 m/s² at constant velocity, 8 in an 8 m/s² stop-and-go move; 2 without a model),
+// and the guard still latches once even a model error of that size could alias. A command sent
+// at another time than planned is moved there with retime_acceleration().
 // Without set_acceleration since home(), nothing changes.
 //
 // Until the velocity is known (the frame after the reference, unless home() was given it) the

@@ -15,19 +15,27 @@
 // Latency per frame: buffer arrival → command, and exposure (middle) → command; a deadline miss
 // is a command later than one frame period after the exposure.
 //
+// Commands. The stage's drive latches each force at the loop's design delay after its frame's
+// exposure (control.readout_delay_s + compute_delay_s + half the exposure: what the controller
+// and its feed-forward are tuned for), or when the command comes if that is later (a frame
+// handled late); ServoLoop::applied() gives that time to the encoder, whose prediction across
+// missing frames carries each force from when it acted.
+//
 // Stalls and faults. The loop waits for each frame until `watchdog_periods` (2.5) frame periods
 // after the last one arrived. Then:
+//   - when the timed wait itself returned more than a period late, the loop thread was not
+//     running (a host or hypervisor stall, counted as a loop stall), and a camera on the same
+//     host was likely stalled with it: it gets one more period to send a frame before the brake;
 //   - the controlled stop's brake is commanded at once (ServoLoop::hold: the model brake, open
 //     loop), and again every frame period from the host clock while no frame comes; the event
-//     counts as a camera stall. When the timed wait itself returned more than a period late, the
-//     loop thread was not running (a host or hypervisor stall): it counts as a loop stall too —
-//     the camera may be fine, but the stage went uncommanded either way, so it is braked alike;
+//     counts as a camera stall;
 //   - frames back within `hold_s` (0.1 s): the first is measured through the encoder's aliasing
 //     guard, its prediction carrying the brake's commanded motion; re-acquired, the brake goes on
-//     to rest and servoing starts again from there (a new run-up), the stall counted as resumed.
-//     A prediction too uncertain for an unambiguous lattice match (a stall longer than ~5 periods
-//     with the default model error bound) is a fault: the stop goes on and the run ends, saying
-//     so ("could not re-acquire");
+//     to rest on the velocity each frame measures and servoing starts again from there (a new
+//     run-up), the stall counted as resumed. A prediction too uncertain for an unambiguous
+//     lattice match (a stall longer than ~12 periods at constant velocity, ~8 in a stop-and-go
+//     move, with the default control.model_error_n) is a fault: the stop goes on and the run
+//     ends, saying so ("could not re-acquire");
 //   - silence beyond `hold_s`: the camera disappeared; the stop goes on from the host clock until
 //     its forces are zero, and the run ends with that reason.
 // So a camera that disappears has the stage braking within three frame periods, and never
