@@ -206,7 +206,7 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
     ax_.step(rx.q - meas.x, fx.v, fx.a);
     ay_.step(ry.q - meas.y, fy.v, fy.a);
   } else if (measured) {
-    const auto s = sg_->step(t, encoder_->tracking().features());
+    const auto s = sg_->step(t, encoder_->tracking().features(), meas);
     if (is_fault(s)) fault = to_string(s);
     out_.reference_um = meas + sg_->error_um();
     ax_.step(sg_->error_um().x, sg_->v_ref_um_s().x, sg_->a_ref_um_s2().x);
@@ -215,8 +215,14 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
       steps_seen_ = sg_->steps();
       out_.new_step = true;
     }
+  } else if (sg_->predict(t, meas) == StopAndGoStatus::kMoving) {
+    // A frame without a measurement during a move: the move goes on, on the target where the
+    // predicted position puts it (holding the force would hold the move's acceleration).
+    out_.reference_um = meas + sg_->error_um();
+    ax_.step(sg_->error_um().x, sg_->v_ref_um_s().x, sg_->a_ref_um_s2().x);
+    ay_.step(sg_->error_um().y, sg_->v_ref_um_s().y, sg_->a_ref_um_s2().y);
   } else {
-    // Stop-and-go works on the image: a skipped frame holds the last force.
+    // Settling or between steps: the dwell needs measurements; the last force is held.
     out_.reference_um = meas + sg_->error_um();
     return;
   }

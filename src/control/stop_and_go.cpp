@@ -108,20 +108,21 @@ Expected<StopAndGo> StopAndGo::create(const StopAndGoConfig& config) {
 void StopAndGo::reset() noexcept {
   have_target_ = false;
   step_done_ = false;
+  target_at_um_ = {kNaN, kNaN};
   settled_since_s_ = -1.0;
   steps_ = 0;
   error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
 }
 
-const detect::Feature* StopAndGo::find_target(
-    std::span<const detect::Feature> features) const noexcept {
+const detect::Feature* StopAndGo::find_target(std::span<const detect::Feature> features,
+                                              Vec2 expected_px) const noexcept {
   // Neighbours along the row are a pitch (more than a feature's width) apart: a gate of 0.4 of
   // the feature's size cannot confuse them, and admits motion up to 0.4 width per frame.
   const double gate_x = 0.4 * target_size_px_.x, gate_y = 0.4 * target_size_px_.y;
   const detect::Feature* best = nullptr;
   double best_d = 1e300;
   for (const auto& f : features) {
-    const Vec2 d = f.centre_px - target_px_;
+    const Vec2 d = f.centre_px - expected_px;
     if (!finite(f.centre_px) || std::abs(d.x) > gate_x || std::abs(d.y) > gate_y) continue;
     if (norm(d) < best_d) {
       best_d = norm(d);
@@ -176,21 +177,12 @@ bool StopAndGo::take_next(double t_s, std::span<const detect::Feature> features)
   return true;
 }
 
-StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> features) noexcept {
-  error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
-  if (!std::isfinite(t_s)) return StopAndGoStatus::kNonFinite;
-  if (!have_target_ || step_done_) {
-    if (!take_next(t_s, features)) return StopAndGoStatus::kNoTarget;
-  } else {
-    const detect::Feature* f = find_target(features);
-    if (f == nullptr) return StopAndGoStatus::kLostTarget;
-    target_px_ = f->centre_px;
-  }
+double StopAndGo::plan(double t_s, Vec2 target_px) noexcept {
   const calib::Mat2& J = config_.stage_um_per_px;
   const double tau = std::clamp((t_s - step_start_s_) / move_s_, 0.0, 1.0);
   const Vec2 span = config_.centre_px - start_px_;
   reference_px_ = start_px_ + quintic(tau).s * span;
-  error_um_ = J * (reference_px_ - target_px_);
+  error_um_ = J * (reference_px_ - target_px);
   // Mean velocity and acceleration of the plan over the interval this frame's force acts.
   const double T = config_.frame_period_s;
   const double t0 = t_s + config_.actuation_delay_s - step_start_s_;
@@ -198,6 +190,36 @@ StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> fea
   const Quintic q1 = quintic(std::clamp((t0 + T) / move_s_, 0.0, 1.0));
   v_ref_um_s_ = J * (((q1.s - q0.s) / T) * span);
   a_ref_um_s2_ = J * (((q1.ds - q0.ds) / (move_s_ * T)) * span);
+  return tau;
+}
+
+StopAndGoStatus StopAndGo::predict(double t_s, Vec2 position_um) noexcept {
+  const Vec2 moved = position_um - target_at_um_;
+  if (!std::isfinite(t_s) || !finite(moved)) return StopAndGoStatus::kNonFinite;
+  if (!have_target_ || step_done_) {  // between steps: nothing to follow, the force held
+    error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
+    return StopAndGoStatus::kSettling;
+  }
+  // Not settling on a prediction: the dwell needs measurements.
+  const double tau = plan(t_s, target_px_ + image_px_per_um_ * moved);
+  return tau < 1.0 ? StopAndGoStatus::kMoving : StopAndGoStatus::kSettling;
+}
+
+StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> features,
+                                Vec2 position_um) noexcept {
+  error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
+  if (!std::isfinite(t_s)) return StopAndGoStatus::kNonFinite;
+  if (!have_target_ || step_done_) {
+    if (!take_next(t_s, features)) return StopAndGoStatus::kNoTarget;
+  } else {
+    const Vec2 moved = position_um - target_at_um_;
+    const Vec2 expected = finite(moved) ? target_px_ + image_px_per_um_ * moved : target_px_;
+    const detect::Feature* f = find_target(features, expected);
+    if (f == nullptr) return StopAndGoStatus::kLostTarget;
+    target_px_ = f->centre_px;
+  }
+  target_at_um_ = position_um;
+  const double tau = plan(t_s, target_px_);
   if (tau < 1.0) return StopAndGoStatus::kMoving;
   if (norm(error_um_) <= config_.settle_tolerance_um) {
     if (settled_since_s_ < 0.0) settled_since_s_ = t_s;

@@ -113,6 +113,49 @@ TEST(StopAndGo, TheFirstStepTakesTheNearestFeatureAheadInTheRowNearestTheCentre)
   EXPECT_EQ(sg.steps(), 1U);
 }
 
+// Frames that did not come while the stage moved on (a stall): the target has moved farther than
+// the gate, and is still found where the stage's measured displacement puts it.
+TEST(StopAndGo, TheTargetIsFollowedThroughTheMeasuredDisplacement) {
+  const testing::SyntheticView view;
+  auto sg =
+      StopAndGo::create(stop_and_go_config(ControlConfig{}, view.camera.params(), 1e-3, 100e-6))
+          .value();
+  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
+  const Vec2 first = sg.target_px();
+  // 60 µm along x: the features move 19.5 px, beyond the gate (0.4 of a 71 px width, 28 px,
+  // would pass; a feature's own neighbour is 78 px away): with the displacement, the same one.
+  const Vec2 moved{60.0, 0.0};
+  ASSERT_EQ(sg.step(5e-3, view.features(moved), moved), StopAndGoStatus::kMoving);
+  EXPECT_NEAR(sg.target_px().x, first.x - 60.0 / 3.08, 1e-9);
+  // 130 µm further without the displacement: the expected place is empty, the target is lost;
+  // with it, found.
+  auto blind = sg;
+  const Vec2 far{190.0, 0.0};
+  EXPECT_EQ(blind.step(10e-3, view.features(far)), StopAndGoStatus::kLostTarget);
+  ASSERT_EQ(sg.step(10e-3, view.features(far), far), StopAndGoStatus::kMoving);
+  EXPECT_NEAR(sg.target_px().x, first.x - 190.0 / 3.08, 1e-9);
+}
+
+// A frame without a measurement during a move: the same references as the frame would have
+// given, the target where the predicted position puts it; settling, nothing (the force is held).
+TEST(StopAndGo, AFrameWithoutAMeasurementContinuesTheMoveOnThePrediction) {
+  const testing::SyntheticView view;
+  auto sg =
+      StopAndGo::create(stop_and_go_config(ControlConfig{}, view.camera.params(), 1e-3, 100e-6))
+          .value();
+  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
+  auto measured = sg;
+  const Vec2 at{3.0, 0.5};
+  ASSERT_EQ(measured.step(2e-3, view.features(at), at), StopAndGoStatus::kMoving);
+  ASSERT_EQ(sg.predict(2e-3, at), StopAndGoStatus::kMoving);
+  EXPECT_NEAR(norm(sg.error_um() - measured.error_um()), 0.0, 1e-9);
+  EXPECT_NEAR(norm(sg.v_ref_um_s() - measured.v_ref_um_s()), 0.0, 1e-9);
+  EXPECT_NEAR(norm(sg.a_ref_um_s2() - measured.a_ref_um_s2()), 0.0, 1e-6);
+  EXPECT_GT(norm(sg.a_ref_um_s2()), 1e5);                      // accelerating
+  EXPECT_EQ(sg.predict(1.0, at), StopAndGoStatus::kSettling);  // long after the move
+  EXPECT_EQ(sg.predict(3e-3, {std::nan(""), 0.0}), StopAndGoStatus::kNonFinite);
+}
+
 TEST(StopAndGo, ALostTargetIsAFault) {
   const testing::SyntheticView view;
   auto sg =

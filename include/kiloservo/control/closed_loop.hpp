@@ -28,10 +28,10 @@
 // drives it with frames from a camera. A frame that did not arrive whole (lost, incomplete) is
 // skip()ped: the position is predicted by the encoder from its last measurement and the motion
 // the loop commanded since (each frame's force through the plant model, set_acceleration), the
-// reference and the controllers run on the prediction (stop-and-go holds its force), and more
-// than max_skipped_frames in a row is a fault; the encoder's prediction uncertainty (which then
-// grows with the model's error bound, not the whole acceleration bound) latches too when the
-// gap gets too long for an unambiguous lattice match.
+// reference and the controllers run on the prediction (stop-and-go: during a move; settling, it
+// holds its force), and more than max_skipped_frames in a row is a fault; the encoder's
+// prediction uncertainty (which then grows with the model's error bound, not the whole
+// acceleration bound) latches too when the gap gets too long for an unambiguous lattice match.
 //
 // A camera that goes silent (the runtime's watchdog) is hold()ed: the controlled stop's brake at
 // once, on the host clock every period, not a fault. Frames coming back are measured through the

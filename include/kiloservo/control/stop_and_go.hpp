@@ -21,13 +21,17 @@
 // image, so the feature still ends at the centre. The step is done when the error (through J⁻¹) has
 // stayed within settle_tolerance_um for dwell_s; then the next feature is taken.
 //
-// The target is followed from frame to frame as the detected feature nearest its last image
-// position (within 0.4 of the feature's width and height); a frame without it is a lost target.
+// The target is followed from frame to frame as the detected feature nearest where it is expected:
+// its last image position moved by the stage's measured displacement since then (the encoder's,
+// through J⁻¹; without one, where it was), within 0.4 of the feature's width and height. A frame
+// without it is a lost target. So frames that did not come (a stalled camera, the stage moving
+// on meanwhile) do not lose it.
 //
 // Real-time contract: create() validates; step() is noexcept and allocates nothing.
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <span>
 
 #include "kiloservo/calib/telecentric_camera.hpp"
@@ -76,8 +80,15 @@ class StopAndGo {
   static Expected<StopAndGo> create(const StopAndGoConfig& config);
 
   void reset() noexcept;
-  // One frame at time t_s (the frame's time stamp) with its detected features.
-  StopAndGoStatus step(double t_s, std::span<const detect::Feature> features) noexcept;
+  // One frame at time t_s (the frame's time stamp) with its detected features and the stage's
+  // measured position (µm, the encoder's; NaN when unknown).
+  StopAndGoStatus step(double t_s, std::span<const detect::Feature> features,
+                       Vec2 position_um = {kNaN, kNaN}) noexcept;
+  // A frame without a measurement (lost, incomplete): during a move (kMoving) the plan goes on
+  // with the target where the predicted stage position puts it (error, velocity and acceleration
+  // references as step()'s); otherwise kSettling, and the dwell does not count (kNonFinite: no
+  // position to predict from).
+  StopAndGoStatus predict(double t_s, Vec2 position_um) noexcept;
 
   // Outputs of the last step (stage units, for the axis controllers).
   [[nodiscard]] Vec2 error_um() const noexcept { return error_um_; }
@@ -93,14 +104,21 @@ class StopAndGo {
   [[nodiscard]] const StopAndGoConfig& config() const noexcept { return config_; }
 
  private:
-  explicit StopAndGo(const StopAndGoConfig& config) noexcept : config_(config) {}
+  explicit StopAndGo(const StopAndGoConfig& config) noexcept
+      : config_(config), image_px_per_um_(config.stage_um_per_px.inverse()) {}
   bool take_next(double t_s, std::span<const detect::Feature> features) noexcept;
-  const detect::Feature* find_target(std::span<const detect::Feature> features) const noexcept;
+  // The reference at t_s, the error to `target_px` and the feed-forward; returns the move's phase.
+  double plan(double t_s, Vec2 target_px) noexcept;
+  const detect::Feature* find_target(std::span<const detect::Feature> features,
+                                     Vec2 expected_px) const noexcept;
+  static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
   StopAndGoConfig config_;
   bool have_target_ = false;
   bool step_done_ = false;
   Vec2 target_px_;
+  Vec2 target_at_um_{kNaN, kNaN};  // the stage's position when target_px_ was seen
+  calib::Mat2 image_px_per_um_;    // J: how the features move as the stage moves
   Vec2 target_size_px_;
   Vec2 start_px_;
   Vec2 reference_px_;
