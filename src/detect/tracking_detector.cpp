@@ -61,6 +61,11 @@ int enter_pad_px(const TrackingConfig& config) noexcept {
   return static_cast<int>(std::ceil(config.detector.edge_window_px)) + 6;
 }
 
+// A lattice site and a track centre within this distance are the same site.
+double neighbour_tolerance_px(const TrackingConfig& config) noexcept {
+  return 0.3 * std::min(norm(config.lattice_x_px), norm(config.lattice_y_px));
+}
+
 // The largest view around an entering site: a feature no larger than the lattice cell, padded.
 int enter_view_px(const TrackingConfig& config, int max_px) noexcept {
   const double cell = norm(config.lattice_x_px) + norm(config.lattice_y_px);
@@ -84,6 +89,13 @@ TrackingWorkspace::TrackingWorkspace(const TrackingConfig& config, int max_width
   grey_.resize(13 * n);
   d_.resize(4 * n);
   residual_f_.resize(n);
+  const double cell_px = std::max(neighbour_tolerance_px(config), 1.0);
+  per_cell_ = 1.0 / cell_px;
+  grid_width_ = static_cast<int>(std::max(max_width, 1) * per_cell_) + 2;
+  grid_height_ = static_cast<int>(std::max(max_height, 1) * per_cell_) + 2;
+  cell_head_.assign(static_cast<std::size_t>(grid_width_) * static_cast<std::size_t>(grid_height_),
+                    -1);
+  cell_next_.resize(next_.size());
 }
 
 struct TrackingAccess {
@@ -138,12 +150,60 @@ struct TrackingAccess {
            centre.y - hy - margin >= -0.5 && centre.y + hy + margin <= image.height() - 0.5;
   }
 
-  // Squared distances: no square root per pair.
-  static bool near_any(std::span<const Track> tracks, Vec2 p, double tolerance) noexcept {
+  // The grid of track centres (TrackingWorkspace::cell_head_), for more than kLinearUpTo tracks
+  // (fewer are simply scanned): tracks[0..n) go in with grid_begin(), later ones with grid_add(),
+  // near_track() looks them up, and grid_end() takes them out (only their cells are touched).
+  static constexpr std::size_t kLinearUpTo = 32;
+  static std::size_t cell_of(const TrackingWorkspace& ws, Vec2 p) noexcept {
+    const auto clamp_cell = [&](double v, int n) {
+      return static_cast<std::size_t>(
+          std::clamp(static_cast<int>(std::floor((v + 0.5) * ws.per_cell_)), 0, n - 1));
+    };
+    return clamp_cell(p.y, ws.grid_height_) * static_cast<std::size_t>(ws.grid_width_) +
+           clamp_cell(p.x, ws.grid_width_);
+  }
+  static void grid_add(TrackingWorkspace& ws, const Track* tracks, std::size_t i) noexcept {
+    if (!ws.grid_on_) return;
+    const std::size_t cell = cell_of(ws, tracks[i].centre_px);
+    ws.cell_next_[i] = ws.cell_head_[cell];
+    ws.cell_head_[cell] = static_cast<std::int32_t>(i);
+  }
+  static void grid_begin(TrackingWorkspace& ws, const Track* tracks, std::size_t n) noexcept {
+    ws.grid_on_ = n > kLinearUpTo;
+    for (std::size_t i = 0; i < n && ws.grid_on_; ++i) grid_add(ws, tracks, i);
+  }
+  static void grid_end(TrackingWorkspace& ws, const Track* tracks, std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n && ws.grid_on_; ++i) {
+      ws.cell_head_[cell_of(ws, tracks[i].centre_px)] = -1;
+    }
+    ws.grid_on_ = false;
+  }
+  // Whether one of tracks[0..n) lies within `tolerance` of p (squared distances: no square root
+  // per pair).
+  static bool near_track(const TrackingWorkspace& ws, const Track* tracks, std::size_t n, Vec2 p,
+                         double tolerance) noexcept {
     const double limit = tolerance * tolerance;
-    for (const Track& t : tracks) {
-      const Vec2 d = t.centre_px - p;
-      if (dot(d, d) < limit) return true;
+    const auto near = [&](std::size_t i) {
+      const Vec2 d = tracks[i].centre_px - p;
+      return dot(d, d) < limit;
+    };
+    if (!ws.grid_on_) {
+      for (std::size_t i = 0; i < n; ++i) {
+        if (near(i)) return true;
+      }
+      return false;
+    }
+    const int reach = static_cast<int>(std::ceil(tolerance * ws.per_cell_));
+    const auto cx = static_cast<int>(std::floor((p.x + 0.5) * ws.per_cell_));
+    const auto cy = static_cast<int>(std::floor((p.y + 0.5) * ws.per_cell_));
+    for (int y = std::max(cy - reach, 0); y <= std::min(cy + reach, ws.grid_height_ - 1); ++y) {
+      for (int x = std::max(cx - reach, 0); x <= std::min(cx + reach, ws.grid_width_ - 1); ++x) {
+        const auto cell = static_cast<std::size_t>(y * ws.grid_width_ + x);
+        for (std::int32_t i = ws.cell_head_[cell]; i >= 0;
+             i = ws.cell_next_[static_cast<std::size_t>(i)]) {
+          if (near(static_cast<std::size_t>(i))) return true;
+        }
+      }
     }
     return false;
   }
@@ -223,7 +283,7 @@ struct TrackingAccess {
     ws.track_count_ = 0;
     ws.feature_count_ = 0;
     ws.empty_count_ = 0;
-    const double tolerance = 0.3 * std::min(norm(config.lattice_x_px), norm(config.lattice_y_px));
+    const double tolerance = neighbour_tolerance_px(config);
     const auto features = ws.full_.features();
     const auto lines = ws.full_.edge_lines();
     for (std::size_t i = 0; i < features.size(); ++i) {
@@ -254,6 +314,7 @@ struct TrackingAccess {
     }
     // Sites next to a track, well inside the view, without a feature: missing features.
     const std::span<const Track> tracks{ws.tracks_.data(), ws.track_count_};
+    grid_begin(ws, tracks.data(), tracks.size());
     for (const Track& t : tracks) {
       for (const Vec2 step :
            {config.lattice_x_px, -config.lattice_x_px, config.lattice_y_px, -config.lattice_y_px}) {
@@ -264,13 +325,14 @@ struct TrackingAccess {
                     config.enter_margin_px + 2.0)) {
           continue;
         }
-        if (near_any(tracks, site, tolerance) ||
+        if (near_track(ws, tracks.data(), tracks.size(), site, tolerance) ||
             near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance)) {
           continue;
         }
         if (ws.empty_count_ < ws.empty_sites_.size()) ws.empty_sites_[ws.empty_count_++] = site;
       }
     }
+    grid_end(ws, tracks.data(), tracks.size());
     return ws.detect_status_ == DetectStatus::ok ? TrackStatus::full_detection
                                                  : TrackStatus::detect_failed;
   }
@@ -339,9 +401,11 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
   }
   // A feature entering: a site next to a track comes inside, with no track and not empty. It is
   // detected in a view around the site and joins the tracks.
-  const double tolerance = 0.3 * std::min(norm(config.lattice_x_px), norm(config.lattice_y_px));
+  const double tolerance = neighbour_tolerance_px(config);
   std::size_t count = next;  // the tracks and the features that entered (their sites too)
-  for (std::size_t k = 0; k < count; ++k) {
+  A::grid_begin(ws, ws.next_.data(), count);
+  A::Entry entry = A::Entry::not_yet;
+  for (std::size_t k = 0; k < count && entry != A::Entry::full; ++k) {
     const TrackingWorkspace::Track t = ws.next_[k];
     for (const Vec2 step :
          {config.lattice_x_px, -config.lattice_x_px, config.lattice_y_px, -config.lattice_y_px}) {
@@ -349,15 +413,18 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
       if (!A::inside(image, site, 0.5 * t.width_px, 0.5 * t.height_px, config.enter_margin_px)) {
         continue;
       }
-      if (A::near_any({ws.next_.data(), count}, site, tolerance) ||
+      if (A::near_track(ws, ws.next_.data(), count, site, tolerance) ||
           A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance)) {
         continue;
       }
-      if (A::enter(image, site, t, config, ws, count, tolerance) == A::Entry::full) {
-        return A::full(image, config, ws, FallbackReason::feature_entering);
-      }
+      const std::size_t before = count;
+      entry = A::enter(image, site, t, config, ws, count, tolerance);
+      if (entry == A::Entry::full) break;
+      if (count > before) A::grid_add(ws, ws.next_.data(), before);
     }
   }
+  A::grid_end(ws, ws.next_.data(), count);
+  if (entry == A::Entry::full) return A::full(image, config, ws, FallbackReason::feature_entering);
   next = count;
   if (next == 0) return A::full(image, config, ws, FallbackReason::no_tracks);
   std::copy(ws.next_.begin(), ws.next_.begin() + static_cast<std::ptrdiff_t>(next),

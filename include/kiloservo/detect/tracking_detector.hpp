@@ -106,6 +106,13 @@ class TrackingWorkspace {
   std::vector<Track> next_;  // this frame's refits, committed when every check passes
   std::vector<Vec2> empty_sites_;
   std::size_t empty_count_ = 0;
+  // Track centres bucketed on a grid of cells as wide as the neighbour tolerance: whether a
+  // lattice site has a track reads the cells around it, not every track (linear in the tracks).
+  std::vector<std::int32_t> cell_head_;  // per cell: the first track in it (-1: none)
+  std::vector<std::int32_t> cell_next_;  // per track: the next one in its cell
+  double per_cell_ = 1.0;                // cells per px
+  int grid_width_ = 0, grid_height_ = 0;
+  bool grid_on_ = false;  // the tracks are in it (more than a few)
   std::vector<Feature> features_;
   std::size_t feature_count_ = 0;
   // Per-edge scratch.
