@@ -13,8 +13,10 @@ namespace kiloservo::detect {
 namespace {
 
 // Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
-TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
-  const sim::SceneConfig scene;
+void expect_the_same_centres_as_full_detection(int width, int height, int max_different) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = width;
+  scene.camera.height_px = height;
   auto simulator = sim::CameraSimulator::create(scene);
   ASSERT_TRUE(simulator);
   Image image(simulator->width(), simulator->height());
@@ -41,7 +43,15 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
       double best = 1e9;
       for (const Feature& g : full.features())
         best = std::min(best, norm(f.centre_px - g.centre_px));
-      ASSERT_LT(best, 0.5) << "frame " << k << ": a tracked feature the full detection lacks";
+      if (best >= 0.5) {
+        // Only at the border (see the header): a feature entering or leaving that the full
+        // detection takes for incomplete, its box within 2 px of the image's edge.
+        const Box& b = f.box;
+        const bool at_border = b.x <= 2 || b.y <= 2 || b.x + b.width >= image.width() - 3 ||
+                               b.y + b.height >= image.height() - 3;
+        ASSERT_TRUE(at_border) << "frame " << k << ": a tracked feature the full detection lacks";
+        continue;
+      }
       sum_sq += best * best;
       worst = std::max(worst, best);
       double to_truth = 1e9;
@@ -57,7 +67,7 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
                   full.features().size());
     }
   }
-  EXPECT_LE(different, 5);
+  EXPECT_LE(different, max_different);
   const double rms = std::sqrt(sum_sq / n);
   EXPECT_LT(rms, 0.01);
   EXPECT_LT(worst, 0.05);
@@ -65,6 +75,15 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
   EXPECT_GT(tracked, 150);
   EXPECT_GT(entering, 0);
   EXPECT_GT(ws.entered_features(), 0u);  // without a full detection
+}
+
+TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
+  expect_the_same_centres_as_full_detection(619, 75, 5);
+}
+
+// A VGA frame: about 90 tracks, looked up in the grid of cells rather than scanned.
+TEST(TrackingDetector, GivesTheSameCentresAsFullDetectionOnAVgaFrame) {
+  expect_the_same_centres_as_full_detection(640, 480, 5);
 }
 
 TEST(TrackingDetector, AWrongPredictionFallsBackToAFullDetection) {
