@@ -125,6 +125,15 @@ Error write_plots(const runtime::RuntimeResult& r, const std::string& dir) {
   return errors;
 }
 
+// A table label padded to 36 columns on the terminal (UTF-8: µ and → are one column each).
+std::string label(const char* text) {
+  std::string s = text;
+  std::size_t columns = 0;
+  for (const char c : s) columns += (static_cast<unsigned char>(c) & 0xC0) != 0x80 ? 1 : 0;
+  if (columns < 36) s.append(36 - columns, ' ');
+  return s;
+}
+
 void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
   auto num = [&](const char* key) -> std::string {
     const auto& v = j[key];
@@ -134,31 +143,34 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
     return b;
   };
   std::printf("\n  %-36s %s\n", "figure", "value");
-  std::printf("  %-36s %s / %s (%s %%)\n", "frames complete / expected",
+  std::printf("  %s %s / %s (%s %%)\n", label("frames complete / expected").c_str(),
               num("frames_complete").c_str(), num("frames_expected").c_str(),
               num("frames_received_pct").c_str());
-  std::printf("  %-36s %s + %s\n", "frames incomplete + never arrived",
+  std::printf("  %s %s + %s\n", label("frames incomplete + never arrived").c_str(),
               num("frames_incomplete").c_str(), num("frames_missed").c_str());
-  std::printf("  %-36s %s fps\n", "frame rate", num("frame_rate_fps").c_str());
-  std::printf("  %-36s %s / %s / %s\n", "arrival → command µs p50/p99/max",
+  std::printf("  %s %s fps\n", label("frame rate").c_str(), num("frame_rate_fps").c_str());
+  std::printf("  %s %s / %s / %s\n", label("arrival → command µs p50/p99/max").c_str(),
               num("loop_latency_us_p50").c_str(), num("loop_latency_us_p99").c_str(),
               num("loop_latency_us_max").c_str());
-  std::printf("  %-36s %s / %s / %s\n", "exposure → command µs p50/p99/max",
+  std::printf("  %s %s / %s / %s\n", label("exposure → command µs p50/p99/max").c_str(),
               num("exposure_to_command_us_p50").c_str(), num("exposure_to_command_us_p99").c_str(),
               num("exposure_to_command_us_max").c_str());
-  std::printf("  %-36s %s / %s\n", "detect + encoder µs p50/p99", num("detect_us_p50").c_str(),
-              num("detect_us_p99").c_str());
-  std::printf("  %-36s %s\n", "deadline misses (> 1 frame period)", num("deadline_misses").c_str());
-  std::printf("  %-36s %s\n", "encoder error µm RMS", num("encoder_error_um_rms").c_str());
-  std::printf("  %-36s %s / %s\n", "tracking error µm RMS / max",
+  std::printf("  %s %s / %s\n", label("detect + encoder µs p50/p99").c_str(),
+              num("detect_us_p50").c_str(), num("detect_us_p99").c_str());
+  std::printf("  %s %s\n", label("deadline misses (> 1 frame period)").c_str(),
+              num("deadline_misses").c_str());
+  std::printf("  %s %s\n", label("encoder error µm RMS").c_str(),
+              num("encoder_error_um_rms").c_str());
+  std::printf("  %s %s / %s\n", label("tracking error µm RMS / max").c_str(),
               num("tracking_error_um_rms").c_str(), num("tracking_error_um_max").c_str());
-  std::printf("  %-36s %s\n", "velocity error % max",
+  std::printf("  %s %s\n", label("velocity error % max").c_str(),
               num("feature_velocity_error_pct_max").c_str());
-  std::printf("  %-36s %s (%s resumed, longest %s ms)\n", "camera stalls: braked",
+  std::printf("  %s %s (%s resumed, longest %s ms)\n", label("camera stalls: braked").c_str(),
               num("camera_stalls").c_str(), num("stalls_resumed").c_str(),
               num("stall_ms_max").c_str());
-  std::printf("  %-36s %s\n", "loop thread stalls (overslept)", num("loop_stalls").c_str());
-  std::printf("  %-36s %s\n", "faults", num("faults").c_str());
+  std::printf("  %s %s\n", label("loop thread stalls (overslept)").c_str(),
+              num("loop_stalls").c_str());
+  std::printf("  %s %s\n", label("faults").c_str(), num("faults").c_str());
   for (const auto& a : r.realtime.active) std::printf("  real-time: %s\n", a.c_str());
   if (!r.stop_reason.empty()) std::printf("  stop: %s\n", r.stop_reason.c_str());
   std::printf("\n");
