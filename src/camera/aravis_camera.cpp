@@ -25,6 +25,7 @@ struct AravisCamera::Impl {
   std::vector<ArvBuffer*> pool;
   SourceCounters counters;
   double period_s = 1e-3;
+  double last_exposure_s = 0.0;  // the last frame's (for one without a time stamp)
   double exposure_s = 1e-4;
   bool acquiring = false;
   bool have_last_id = false;
@@ -243,8 +244,14 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
       static_cast<double>(arv_buffer_get_system_timestamp(b)) * 1e-9 + steady_minus_real;
   frame.arrival_s = system_s > 0.0 ? system_s : host_now_s();
   const double camera_s = static_cast<double>(arv_buffer_get_timestamp(b)) * 1e-9;
-  m.clock_offset_s = std::min(m.clock_offset_s, frame.arrival_s - camera_s);
-  frame.exposure_s = camera_s + m.clock_offset_s + 0.5 * m.exposure_s;
+  if (camera_s > 0.0) {
+    m.clock_offset_s = std::min(m.clock_offset_s, frame.arrival_s - camera_s);
+    frame.exposure_s = camera_s + m.clock_offset_s + 0.5 * m.exposure_s;
+  } else {
+    // No time stamp (the frame's leader packet was lost): a period per frame id after the last.
+    frame.exposure_s = m.last_exposure_s + static_cast<double>(missed + 1) * m.period_s;
+  }
+  m.last_exposure_s = frame.exposure_s;
   if (arv_buffer_get_status(b) != ARV_BUFFER_STATUS_SUCCESS) {
     ++m.counters.incomplete;
     frame.image = {};

@@ -24,9 +24,12 @@ double percentile(std::vector<double> v, double p) {
 
 bool finite(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
 
-// The controlled stop: brake the last known velocity open loop, then no force.
+// The controlled stop: brake the last known velocity open loop, then no force. The model steps
+// by dt_s; the force is sized for the period it will act (dt_s, or at least `period_s` when dt_s
+// is 0: a frame handled late, whose command still acts a period, must not take a noise-sized
+// velocity for one to stop within no time).
 Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwardModel& my,
-                double decel_m_s2, double dt_s) noexcept {
+                double decel_m_s2, double dt_s, double period_s) noexcept {
   Vec2 f;
   double* v[2] = {&velocity_um_s.x, &velocity_um_s.y};
   double* out[2] = {&f.x, &f.y};
@@ -37,8 +40,8 @@ Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwa
       *v[i] = 0.0;
       continue;
     }
-    const double a =
-        -std::copysign(dt_s > 0.0 ? std::min(decel_m_s2, std::abs(vel) / dt_s) : decel_m_s2, vel);
+    const double acts_s = dt_s > 0.0 ? dt_s : period_s;
+    const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / acts_s), vel);
     // Friction already brakes: the motor adds only what the deceleration needs beyond it.
     const double friction = m[i]->viscous_n_s_per_m * vel + m[i]->coulomb_n * std::tanh(vel / 5e-5);
     double force = m[i]->mass_kg * a + friction;
@@ -245,8 +248,8 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
     }
   }
   if (stop_active_) {
-    out_.force_n =
-        stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
+    out_.force_n = stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
+                              brake_dt(t), period_s_);
     out_.status = fault != nullptr ? fault : "stopped";
   }
   last_t_s_ = t;
@@ -309,8 +312,8 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   out_.measured_um = out_.reference_um = predicted;
   const char* fault = finite(predicted) ? nullptr : "non-finite";
   if (fault == nullptr) {
-    out_.force_n =
-        stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
+    out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
+                              brake_dt(t), period_s_);
     out_.status = "hold";
   }
   finish(fault, t);
@@ -351,8 +354,8 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
       hold_velocity_um_s_ = eo.velocity_um_s;
     }
     if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
-      out_.force_n =
-          stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2, brake_dt(t));
+      out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
+                                brake_dt(t), period_s_);
       out_.status = "hold";
       finish(nullptr, t);
       return ServoStatus::kServoing;
