@@ -275,6 +275,7 @@ EncoderStatus VisualEncoder::reference(std::size_t n) noexcept {
   last_um_ = previous_um_ = home_um_;
   last_t_s_ = previous_t_s_ = out_.t_s;
   last_dt_s_ = 0.0;
+  n_recent_dt_ = next_recent_dt_ = 0;
   restart_known_motion(out_.t_s);
   out_.matched = matched;
   out_.prediction_error_um = {};
@@ -302,10 +303,12 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
   // The plausible prediction error per axis.
   Vec2 plausible = config_.max_motion_fraction * pitch_um_;
   if (velocity_known_) {
-    // The predicted motion per frame: the velocity over one frame interval (the shorter of this
-    // one and the last measured one: after frames that did not arrive, the gap is not a frame;
-    // what the gap risks, the uncertainty check below bounds).
-    const double dt = last_dt_s_ > 0.0 ? std::min(frame_dt, last_dt_s_) : frame_dt;
+    // The predicted motion per frame: the velocity over one frame interval (the shortest of this
+    // one and the last 16 measured ones: after frames that did not arrive, or frames a stalled
+    // camera spread out, the gap is not a frame; what the gap risks, the uncertainty check below
+    // bounds).
+    double dt = frame_dt;
+    for (std::size_t i = 0; i < n_recent_dt_; ++i) dt = std::min(dt, recent_dt_s_[i]);
     const Vec2 motion = dt * predict_velocity_um_s(t_s);
     if (std::abs(motion.x) > config_.max_motion_fraction * pitch_um_.x ||
         std::abs(motion.y) > config_.max_motion_fraction * pitch_um_.y) {
@@ -336,6 +339,9 @@ EncoderStatus VisualEncoder::measure_prepared(std::size_t n, double t_s) noexcep
   velocity_um_s_ = (1.0 / tau) * (measured - last_um_ - dx) + dv;
   velocity_known_ = true;
   last_dt_s_ = tau;
+  recent_dt_s_[next_recent_dt_] = tau;
+  next_recent_dt_ = (next_recent_dt_ + 1) % recent_dt_s_.size();
+  n_recent_dt_ = std::min(n_recent_dt_ + 1, recent_dt_s_.size());
   last_um_ = previous_um_ = measured;
   last_t_s_ = t_s;
   restart_known_motion(t_s);

@@ -276,6 +276,29 @@ TEST(VisualEncoder, ARetimedCommandActsFromItsNewTimeAndThePreviousOneUntilThen)
   EXPECT_NEAR(enc->predict_um(0.004).x, 5.0 + 5000.0 * 0.003 + 0.5 * a2 * 0.0029 * 0.0029, 1e-9);
 }
 
+// Frames a stalled camera spread out (consecutive ids, 9 ms apart) are not frames 9 ms long: the
+// overspeed judges the motion over the camera's own interval (the shortest of the last ones),
+// and the long gaps are the uncertainty check's.
+TEST(VisualEncoder, FramesSpreadOutByAStallAreNotOverspeed) {
+  const Lattice lattice;
+  EncoderConfig config;
+  config.model_error_um_s2 = 0.5e6;  // the closed loop's default (control.model_error_n)
+  auto enc = VisualEncoder::create(config, lattice.camera);
+  ASSERT_TRUE(enc);
+  const double v = 20000.0;  // µm/s: 180 µm in 9 ms, beyond 0.45 of the 240 µm pitch
+  double t = 0.0;
+  for (int k = 0; k < 20; ++k, t += 0.001) {
+    enc->set_acceleration({0.0, 0.0}, t);
+    ASSERT_EQ(enc->step(lattice.centres({v * t, 0.0}), t), EncoderStatus::ok) << k;
+  }
+  for (int k = 0; k < 2; ++k) {
+    t += 0.009;
+    enc->set_acceleration({0.0, 0.0}, t - 0.009);
+    EXPECT_EQ(enc->step(lattice.centres({v * t, 0.0}), t), EncoderStatus::ok) << k;
+    EXPECT_NEAR(enc->output().position_um.x, v * t, 1e-6);
+  }
+}
+
 // The guard is per axis: braking hard along x (the wide pitch) for a gap that the y pitch would
 // not allow passes while y holds still, and x latches against its own pitch.
 TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {

@@ -18,10 +18,11 @@
 // The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
 // site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
 // faulted (latched) until home(), whenever that could happen:
-//   overspeed            the predicted motion per frame (the predicted velocity over the shorter
-//                        of this frame interval and the last measured one: a gap of frames that
-//                        did not arrive is not one frame) exceeds `max_motion_fraction` (0.45) of
-//                        a pitch on an axis: the next frames are too close to the ambiguity;
+//   overspeed            the predicted motion per frame (the predicted velocity over the shortest
+//                        of this frame interval and the last 16 measured ones: a gap of frames
+//                        that did not arrive, or that a stalled camera spread out, is not one
+//                        frame) exceeds `max_motion_fraction` (0.45) of a pitch on an axis: the
+//                        next frames are too close to the ambiguity;
 //   prediction_uncertain the prediction's uncertainty on an axis, a_max·τ(τ + dt)/2 + noise (τ
 //                        the time since the last measurement, a_max `max_acceleration_um_s2`),
 //                        exceeds `max_uncertainty_fraction` (0.4) of that axis' pitch (features
@@ -171,7 +172,9 @@ class VisualEncoder {
   Vec2 lattice_offset_um_;  // stage = site·pitch − d + lattice_offset
   Vec2 last_um_;            // last measurement and its time
   double last_t_s_ = 0.0;
-  double last_dt_s_ = 0.0;  // between the last two measurements
+  double last_dt_s_ = 0.0;                // between the last two measurements
+  std::array<double, 16> recent_dt_s_{};  // the last 16 of those (the overspeed's frame interval)
+  std::size_t n_recent_dt_ = 0, next_recent_dt_ = 0;
   Vec2 velocity_um_s_;
   double previous_t_s_ = 0.0;  // the last frame's time stamp, measured or not
   Vec2 previous_um_;           // the last frame's position, measured or predicted
