@@ -149,8 +149,6 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   double stall_from = -1.0;  // the arrival before a silence (negative: none)
   double last_apply = -std::numeric_limits<double>::infinity();  // the stage's last command
   double grace_until = -1.0;  // after the loop thread itself stalled: the camera's one period
-  double last_frame_t = 0.0;  // the last frame's time (its exposure, from t0)
-  bool skip_ticked = false;   // the frame after it is late and was skipped on time
   bool relock_failed = false, late = false;
   double relock_stall_ms = 0.0;
   double run_up_from = 0.0;
@@ -160,15 +158,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       servo->stop("interrupted", last_t);
       end = End::kInterrupt;
     }
-    // A frame 1.5 periods late is skipped then, on time (its force from the prediction), not
-    // when the next one comes; one more period of silence is the watchdog's.
-    const bool skip_due =
-        have_first && !skip_ticked && stall_from < 0.0 && grace_until < 0.0 && !servo->stopping();
-    const double watchdog = last_arrival + cfg.watchdog_periods * T;
     const double deadline = stall_from >= 0.0    ? next_tick
                             : grace_until >= 0.0 ? grace_until
-                            : skip_due           ? std::min(watchdog, last_arrival + 1.5 * T)
-                                                 : watchdog;
+                                                 : last_arrival + cfg.watchdog_periods * T;
     const double timeout =
         have_first ? std::max(0.0, deadline - host_now_s()) : cfg.first_frame_timeout_s;
     const FrameStatus status = source.next(frame, timeout);
@@ -185,33 +177,6 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       if (stall_from < 0.0 && grace_until < 0.0 && got - deadline > T) {
         ++res.loop_stalls;
         grace_until = got + T;
-        continue;
-      }
-      if (skip_due && got < watchdog) {
-        skip_ticked = true;
-        const double ts = last_frame_t + T;
-        if (ts > last_t) {
-          servo->skip(ts);
-          const control::ServoOutput& so = servo->output();
-          const double tc = host_now_s();
-          if (stage != nullptr) {
-            last_apply = std::max({tc, t0 + ts + servo->sample_to_force_delay_s(), last_apply});
-            stage->command(so.force_n, last_apply);
-            servo->applied(last_apply - t0);
-          }
-          LogRecord r;
-          r.rec.t_s = ts;
-          r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
-          r.rec.measured_um = so.measured_um;
-          r.rec.reference_um = so.reference_um;
-          r.rec.force_n = so.force_n;
-          r.rec.loop_us = nan;
-          r.rec.status = so.status;
-          r.arrival_us = r.exposure_us = nan;
-          r.frame = false;
-          push(r);
-          last_t = ts;
-        }
         continue;
       }
       // No frame for watchdog_periods (or one more period of a hold): brake now.
@@ -287,20 +252,16 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       if (ti > last_t) servo->skip(ti);
     }
     res.frames_missed += frame.missed_before;
-    // An incomplete frame whose period was skipped already (it came late) has nothing to add.
-    const bool computed = status == FrameStatus::kOk || t > last_t + 0.5 * T;
     if (status == FrameStatus::kOk) {
       servo->step(frame.image, t);
       ++res.frames_complete;
     } else {
-      if (computed) servo->skip(t);
+      servo->skip(t);
       ++res.frames_incomplete;
     }
-    skip_ticked = false;
-    last_frame_t = t;
     const control::ServoOutput& so = servo->output();
     const double tc = host_now_s();
-    if (stage != nullptr && computed) {
+    if (stage != nullptr) {
       // The drive latches the force at the design delay after the exposure (what the controller
       // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
       // late): the encoder's prediction takes its motion from then.
