@@ -165,6 +165,8 @@ Expected<void> AravisCamera::start() {
     }
     m.stream = arv_camera_create_stream(m.camera, &on_stream_event, &m, &e);
     if (m.stream == nullptr) return Error(name + ": cannot create the stream: " + take(e));
+    const auto payload = static_cast<guint>(arv_camera_get_payload(m.camera, &e));
+    if (e != nullptr) return Error(name + ": PayloadSize: " + take(e));
     if (ARV_IS_GV_STREAM(m.stream)) {
       // A frame with a missing packet is given up after 1.5 frame periods, not the default 100 ms:
       // the loop predicts across it and must not wait (frame_retention_s, packet_resend).
@@ -174,9 +176,9 @@ Expected<void> AravisCamera::start() {
       // The socket holds 16 frames (at least 1 MiB; the kernel caps it at net.core.rmem_max):
       // a receiving thread held off the CPU for a few periods catches up instead of the kernel
       // dropping the packets meanwhile (Aravis' default holds one frame).
-      const auto payload_bytes = static_cast<gint>(arv_camera_get_payload(m.camera, nullptr));
       g_object_set(m.stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED,
-                   "socket-buffer-size", std::max(1 << 20, 16 * payload_bytes), nullptr);
+                   "socket-buffer-size", std::max(1 << 20, 16 * static_cast<gint>(payload)),
+                   nullptr);
       // The packet timeout is at least 1 ms: while a frame is open, Aravis' receiving thread
       // polls its socket with that timeout in whole milliseconds, and below 1 ms that is
       // poll(0), a busy loop. On a 2-core host it starved the virtual camera's sending thread:
@@ -187,8 +189,6 @@ Expected<void> AravisCamera::start() {
                                           : ARV_GV_STREAM_PACKET_RESEND_NEVER,
                    nullptr);
     }
-    const auto payload = static_cast<guint>(arv_camera_get_payload(m.camera, &e));
-    if (e != nullptr) return Error(name + ": PayloadSize: " + take(e));
     for (int i = 0; i < m.config.buffers; ++i) {
       ArvBuffer* b = arv_buffer_new(payload, nullptr);
       arv_stream_push_buffer(m.stream, b);

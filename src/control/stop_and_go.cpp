@@ -193,15 +193,20 @@ double StopAndGo::plan(double t_s, Vec2 target_px) noexcept {
   return tau;
 }
 
-StopAndGoStatus StopAndGo::predict(double t_s, Vec2 position_um) noexcept {
+Vec2 StopAndGo::expected_target_px(Vec2 position_um) const noexcept {
   const Vec2 moved = position_um - target_at_um_;
-  if (!std::isfinite(t_s) || !finite(moved)) return StopAndGoStatus::kNonFinite;
+  return finite(moved) ? target_px_ + image_px_per_um_ * moved : Vec2{kNaN, kNaN};
+}
+
+StopAndGoStatus StopAndGo::predict(double t_s, Vec2 position_um) noexcept {
+  const Vec2 expected = expected_target_px(position_um);
+  if (!std::isfinite(t_s) || !finite(expected)) return StopAndGoStatus::kNonFinite;
   if (!have_target_ || step_done_) {  // between steps: nothing to follow, the force held
     error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
     return StopAndGoStatus::kSettling;
   }
   // Not settling on a prediction: the dwell needs measurements.
-  const double tau = plan(t_s, target_px_ + image_px_per_um_ * moved);
+  const double tau = plan(t_s, expected);
   return tau < 1.0 ? StopAndGoStatus::kMoving : StopAndGoStatus::kSettling;
 }
 
@@ -212,9 +217,8 @@ StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> fea
   if (!have_target_ || step_done_) {
     if (!take_next(t_s, features)) return StopAndGoStatus::kNoTarget;
   } else {
-    const Vec2 moved = position_um - target_at_um_;
-    const Vec2 expected = finite(moved) ? target_px_ + image_px_per_um_ * moved : target_px_;
-    const detect::Feature* f = find_target(features, expected);
+    const Vec2 expected = expected_target_px(position_um);
+    const detect::Feature* f = find_target(features, finite(expected) ? expected : target_px_);
     if (f == nullptr) return StopAndGoStatus::kLostTarget;
     target_px_ = f->centre_px;
   }

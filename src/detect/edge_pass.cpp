@@ -74,6 +74,23 @@ class LevelPairLanes {
   int steps_ = 0;
 };
 
+// Both sides' level sums from `count` profiles at k = s_lo + step·i, two level pixels per profile
+// on each side (given as their sums and their i-moments): Σk and Σk² in closed form. The
+// feature on the +t side (kFeatureAfter) has the substrate before the window.
+void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::int64_t step,
+                     std::int64_t low_sum, std::int64_t low_moment, std::int64_t high_sum,
+                     std::int64_t high_moment, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+  const std::int64_t c = count, a = s_lo, st = step;
+  const std::int64_t sum_i = c * (c - 1) / 2;
+  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
+  const std::int64_t ks = c * a + st * sum_i;
+  const std::int64_t kss = c * a * a + 2 * a * st * sum_i + st * st * sum_ii;
+  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + st * low_moment};
+  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + st * high_moment};
+  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
+  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+}
+
 }  // namespace
 #endif
 
@@ -252,16 +269,8 @@ bool EdgePass::fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_
       high_moment += static_cast<std::int64_t>(q) * high;
     }
   }
-  const std::int64_t c = count;
-  const std::int64_t a = s_lo;
-  const std::int64_t sum_i = c * (c - 1) / 2;
-  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
-  const std::int64_t ks = c * a + sum_i;
-  const std::int64_t kss = c * a * a + 2 * a * sum_i + sum_ii;
-  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + low_moment};
-  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + high_moment};
-  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
-  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  side_level_sums(e, count, s_lo, 1, low_sum, low_moment, high_sum, high_moment, sub_sums,
+                  fea_sums);
   return true;
 #else
   (void)e, (void)line, (void)s_lo, (void)s_hi, (void)step, (void)sub_sums, (void)fea_sums;
@@ -325,17 +334,8 @@ bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int
       profile_at(i, p, inner, x, u0);
     }
   }
-  const std::int64_t c = count;
-  const std::int64_t a = s_lo;
-  const std::int64_t st = step;
-  const std::int64_t sum_i = c * (c - 1) / 2;
-  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
-  const std::int64_t ks = c * a + st * sum_i;
-  const std::int64_t kss = c * a * a + 2 * a * st * sum_i + st * st * sum_ii;
-  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + st * low_moment};
-  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + st * high_moment};
-  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
-  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  side_level_sums(e, count, s_lo, step, low_sum, low_moment, high_sum, high_moment, sub_sums,
+                  fea_sums);
   return true;
 }
 
@@ -847,20 +847,8 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
       outside[q] = 0.0;
     }
   }
-  // Level sums: Σk and Σk² in closed form, k = s_lo + step·i; two level pixels per profile on
-  // each side.
-  const std::int64_t c = count;
-  const std::int64_t a = s_lo;
-  const std::int64_t d = step;
-  const std::int64_t sum_i = c * (c - 1) / 2;
-  const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
-  const std::int64_t ks = c * a + d * sum_i;
-  const std::int64_t kss = c * a * a + 2 * a * d * sum_i + d * d * sum_ii;
-  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + d * low_moment};
-  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + d * high_moment};
-  // Feature on the +t side: the substrate lies before the window.
-  sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
-  fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
+  side_level_sums(e, count, s_lo, step, low_sum, low_moment, high_sum, high_moment, sub_sums,
+                  fea_sums);
   n = static_cast<std::size_t>(count);
   return true;
 }

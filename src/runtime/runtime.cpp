@@ -147,7 +147,15 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
 
   double next_tick = 0.0;    // while braking without frames: the next brake command
   double stall_from = -1.0;  // the arrival before a silence (negative: none)
-  double last_apply = -std::numeric_limits<double>::infinity();  // the stage's last command
+  // The stage's drive takes each force from `earliest` or when it is sent, whichever is later,
+  // and never before the force sent before it; the encoder predicts that force's motion from then.
+  double last_apply = -std::numeric_limits<double>::infinity();
+  const auto send = [&](Vec2 force_n, double earliest) {
+    if (stage == nullptr) return;
+    last_apply = std::max({host_now_s(), earliest, last_apply});
+    stage->command(force_n, last_apply);
+    servo->applied(last_apply - t0);
+  };
   double grace_until = -1.0;  // after the loop thread itself stalled: the camera's one period
   bool relock_failed = false, late = false;
   double relock_stall_ms = 0.0;
@@ -191,13 +199,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       const double t = std::max(got - t0, last_t + 1e-6);
       servo->hold(t);
       const control::ServoOutput& so = servo->output();
-      const double tc = host_now_s();
-      if (stage != nullptr) {
-        // The brake acts as soon as it is sent; the encoder predicts its motion from then.
-        last_apply = std::max(tc, last_apply);
-        stage->command(so.force_n, last_apply);
-        servo->applied(last_apply - t0);
-      }
+      send(so.force_n, -std::numeric_limits<double>::infinity());  // the brake acts at once
       ++res.hold_ticks;
       next_tick = got + T;
       LogRecord r;
@@ -261,14 +263,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
     const control::ServoOutput& so = servo->output();
     const double tc = host_now_s();
-    if (stage != nullptr) {
-      // The drive latches the force at the design delay after the exposure (what the controller
-      // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
-      // late): the encoder's prediction takes its motion from then.
-      last_apply = std::max({tc, t0 + t + servo->sample_to_force_delay_s(), last_apply});
-      stage->command(so.force_n, last_apply);
-      servo->applied(last_apply - t0);
-    }
+    // The drive latches the force at the design delay after the exposure (what the controller
+    // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
+    // late).
+    send(so.force_n, t0 + t + servo->sample_to_force_delay_s());
     source.release();
     if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&
         end == End::kDuration && !relock_failed) {

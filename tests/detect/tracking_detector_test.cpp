@@ -13,7 +13,9 @@ namespace kiloservo::detect {
 namespace {
 
 // Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
-void expect_the_same_centres_as_full_detection(int width, int height, int max_different) {
+// `border_extras`: whether a tracked feature the full detection lacks may appear at the border.
+void expect_the_same_centres_as_full_detection(int width, int height, int max_different,
+                                               bool border_extras) {
   sim::SceneConfig scene;
   scene.camera.width_px = width;
   scene.camera.height_px = height;
@@ -49,7 +51,8 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
         const Box& b = f.box;
         const bool at_border = b.x <= 2 || b.y <= 2 || b.x + b.width >= image.width() - 3 ||
                                b.y + b.height >= image.height() - 3;
-        ASSERT_TRUE(at_border) << "frame " << k << ": a tracked feature the full detection lacks";
+        ASSERT_TRUE(border_extras && at_border)
+            << "frame " << k << ": a tracked feature the full detection lacks";
         continue;
       }
       sum_sq += best * best;
@@ -78,12 +81,12 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
 }
 
 TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
-  expect_the_same_centres_as_full_detection(619, 75, 5);
+  expect_the_same_centres_as_full_detection(619, 75, 5, /*border_extras=*/false);
 }
 
 // A VGA frame: about 90 tracks, looked up in the grid of cells rather than scanned.
 TEST(TrackingDetector, GivesTheSameCentresAsFullDetectionOnAVgaFrame) {
-  expect_the_same_centres_as_full_detection(640, 480, 5);
+  expect_the_same_centres_as_full_detection(640, 480, 5, /*border_extras=*/true);
 }
 
 TEST(TrackingDetector, AWrongPredictionFallsBackToAFullDetection) {

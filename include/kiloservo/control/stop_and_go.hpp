@@ -107,6 +107,8 @@ class StopAndGo {
   explicit StopAndGo(const StopAndGoConfig& config) noexcept
       : config_(config), image_px_per_um_(config.stage_um_per_px.inverse()) {}
   bool take_next(double t_s, std::span<const detect::Feature> features) noexcept;
+  // Where the target is at the stage position `position_um` (NaN without one to go from).
+  [[nodiscard]] Vec2 expected_target_px(Vec2 position_um) const noexcept;
   // The reference at t_s, the error to `target_px` and the feed-forward; returns the move's phase.
   double plan(double t_s, Vec2 target_px) noexcept;
   const detect::Feature* find_target(std::span<const detect::Feature> features,
