@@ -37,6 +37,7 @@ Error validate(const DetectorConfig& c) {
     io::check_bounds(errors, std::string("detect: ") + name, value, io::Bounds{lo, hi});
   };
   check("histogram_row_step", c.histogram_row_step, 1, 16);
+  check("histogram_column_step", c.histogram_column_step, 1, 16);
   check("min_contrast_grey", c.min_contrast_grey, 0, 255);
   check("min_area_px", c.min_area_px, 1, 1e9);
   check("min_size_px", c.min_size_px, 1, 1e6);
@@ -269,8 +270,10 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
     return DetectStatus::image_too_large;
   }
   if (levels == nullptr) {
-    compute_histogram(image, config.histogram_row_step, ws.histogram_);
-    ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step;
+    compute_histogram(image, config.histogram_row_step, config.histogram_column_step,
+                      ws.histogram_);
+    ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step *
+                       config.histogram_column_step;
     ws.otsu_ = otsu_threshold(ws.histogram_);
   } else {
     ws.otsu_ = levels->otsu_;

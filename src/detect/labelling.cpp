@@ -8,6 +8,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define KILOSERVO_ROW_MASK_AVX2 1
+#endif
 
 namespace kiloservo::detect {
 namespace {
@@ -74,6 +78,48 @@ void row_mask(const std::uint8_t* row, int width, int threshold, bool above,
   }
 }
 
+#if defined(KILOSERVO_ROW_MASK_AVX2)
+// Bit j: p[j] > threshold, for 32 pixels (t: the threshold with its sign bit flipped).
+__attribute__((target("avx2"))) inline std::uint64_t above_mask_avx2(const std::uint8_t* p,
+                                                                     __m256i t) noexcept {
+  const __m256i v = _mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)),
+                                     _mm256_set1_epi8(static_cast<char>(0x80)));
+  return static_cast<std::uint32_t>(_mm256_movemask_epi8(_mm256_cmpgt_epi8(v, t)));
+}
+
+// row_mask() with 32 pixels per AVX2 compare, for the CPUs that have it (chosen at run time: the
+// library itself targets plain x86-64). Rows narrower than 64 px go to row_mask().
+__attribute__((target("avx2"))) void row_mask_avx2(const std::uint8_t* row, int width,
+                                                   int threshold, bool above,
+                                                   std::uint64_t* bits) noexcept {
+  if (width < 64) {
+    row_mask(row, width, threshold, above, bits);
+    return;
+  }
+  const __m256i t = _mm256_set1_epi8(static_cast<char>(threshold ^ 0x80));
+  const std::uint64_t flip = above ? 0 : ~std::uint64_t{0};
+  const auto word = [ t, flip ](const std::uint8_t* p) __attribute__((target("avx2"))) {
+    return (above_mask_avx2(p, t) | above_mask_avx2(p + 32, t) << 32) ^ flip;
+  };
+  const int full = width >> 6;
+  for (int w = 0; w < full; ++w) bits[w] = word(row + (w << 6));
+  // The last partial word: the 64 pixels ending at the row's end, shifted into place.
+  if (const int rest = width & 63; rest != 0) bits[full] = word(row + width - 64) >> (64 - rest);
+}
+#endif
+
+using RowMask = void (*)(const std::uint8_t*, int, int, bool, std::uint64_t*) noexcept;
+
+RowMask choose_row_mask() noexcept {
+#if defined(KILOSERVO_ROW_MASK_AVX2)
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2")) return row_mask_avx2;
+#endif
+  return row_mask;
+}
+
+const RowMask kRowMask = choose_row_mask();
+
 // Appends the runs of set bits, from the transitions between neighbouring pixels; returns the new
 // run count.
 std::size_t row_runs(const std::uint64_t* bits, int width, int y, auto* runs,
@@ -129,7 +175,7 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   std::size_t prev_end = 0;
   for (int y = 0; y < image.height(); ++y) {
     const std::size_t begin = count;
-    row_mask(image.row(y), image.width(), threshold, above, ws.bits_.data());
+    kRowMask(image.row(y), image.width(), threshold, above, ws.bits_.data());
     count = row_runs(ws.bits_.data(), image.width(), y, runs, count);
     std::size_t j = prev_begin;
     for (std::size_t i = begin; i < count; ++i) {

@@ -1,32 +1,27 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/detect/otsu.hpp"
 
+#include <algorithm>
+
 namespace kiloservo::detect {
 
-void compute_histogram(ConstGrayView image, int row_step, Histogram& out) noexcept {
+void compute_histogram(ConstGrayView image, int row_step, int column_step,
+                       Histogram& out) noexcept {
   // Four interleaved count tables break the store-to-load dependency of runs of equal pixels.
   std::array<std::array<std::uint32_t, 256>, 4> counts{};
-  if (row_step < 1) row_step = 1;
-  for (int y = 0; y < image.height(); y += row_step) {
+  row_step = std::max(row_step, 1);
+  const int step = std::max(column_step, 1);
+  const int width = image.width();
+  for (int y = 0, k = 0; y < image.height(); y += row_step, ++k) {
     const std::uint8_t* row = image.row(y);
-    int x = 0;
-    for (; x + 8 <= image.width(); x += 8) {  // two rounds per loop step
+    int x = k % step;  // the sampled columns shift by one from one sampled row to the next
+    for (; x + 3 * step < width; x += 4 * step) {
       ++counts[0][row[x]];
-      ++counts[1][row[x + 1]];
-      ++counts[2][row[x + 2]];
-      ++counts[3][row[x + 3]];
-      ++counts[0][row[x + 4]];
-      ++counts[1][row[x + 5]];
-      ++counts[2][row[x + 6]];
-      ++counts[3][row[x + 7]];
+      ++counts[1][row[x + step]];
+      ++counts[2][row[x + 2 * step]];
+      ++counts[3][row[x + 3 * step]];
     }
-    for (; x + 4 <= image.width(); x += 4) {
-      ++counts[0][row[x]];
-      ++counts[1][row[x + 1]];
-      ++counts[2][row[x + 2]];
-      ++counts[3][row[x + 3]];
-    }
-    for (; x < image.width(); ++x) ++counts[0][row[x]];
+    for (; x < width; x += step) ++counts[0][row[x]];
   }
   for (std::size_t g = 0; g < 256; ++g) {
     out[g] = counts[0][g] + counts[1][g] + counts[2][g] + counts[3][g];

@@ -3,6 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
 namespace kiloservo::detect {
 namespace {
 
@@ -79,6 +85,83 @@ TEST(Labelling, RefusesAnImageLargerThanItsWorkspace) {
   const Image image(12, 4);
   LabellingWorkspace ws(10, 4, 16);
   EXPECT_EQ(label_blobs(image.view(), 100, Polarity::bright, ws), LabelStatus::image_too_large);
+}
+
+// The blobs by flood fill (8-connectivity), in the order of their first pixel.
+std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool bright) {
+  const int w = image.width(), h = image.height();
+  const auto fg = [&](int x, int y) { return bright == (image(x, y) > threshold); };
+  std::vector<char> seen(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0);
+  std::vector<Blob> blobs;
+  std::vector<std::pair<int, int>> stack;
+  for (int y0 = 0; y0 < h; ++y0) {
+    for (int x0 = 0; x0 < w; ++x0) {
+      if (!fg(x0, y0) || seen[static_cast<std::size_t>(y0) * w + x0]) continue;
+      int x_lo = x0, x_hi = x0, y_hi = y0, area = 0;
+      stack.assign(1, {x0, y0});
+      seen[static_cast<std::size_t>(y0) * w + x0] = 1;
+      while (!stack.empty()) {
+        const auto [x, y] = stack.back();
+        stack.pop_back();
+        ++area;
+        x_lo = std::min(x_lo, x);
+        x_hi = std::max(x_hi, x);
+        y_hi = std::max(y_hi, y);
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = x + dx, ny = y + dy;
+            if (nx < 0 || ny < 0 || nx >= w || ny >= h || !fg(nx, ny)) continue;
+            char& s = seen[static_cast<std::size_t>(ny) * w + nx];
+            if (s == 0) {
+              s = 1;
+              stack.push_back({nx, ny});
+            }
+          }
+        }
+      }
+      Blob b;
+      b.box = {x_lo, y0, x_hi - x_lo + 1, y_hi - y0 + 1};
+      b.area_px = area;
+      b.touches_border = x_lo == 0 || y0 == 0 || x_hi == w - 1 || y_hi == h - 1;
+      blobs.push_back(b);
+    }
+  }
+  return blobs;
+}
+
+// Random images of widths around the vector and word sizes (the pixels are read 16, 32 or 64 at
+// a time, with a shifted last block), in a strided view: the same blobs as the flood fill.
+TEST(Labelling, MatchesAFloodFillOnRandomImagesOfEveryWidthClass) {
+  std::mt19937 rng(7);
+  for (const int width : {1, 2, 15, 16, 17, 31, 32, 33, 63, 64, 65, 100, 127, 128, 129, 619}) {
+    for (const double density : {0.2, 0.5, 0.8}) {
+      const int height = 9;
+      const int stride = width + 5;
+      std::vector<std::uint8_t> buffer(static_cast<std::size_t>(stride) * height + 8, 255);
+      const GrayView view(buffer.data() + 3, width, height, stride);
+      std::bernoulli_distribution on(density);
+      for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) view(x, y) = on(rng) ? 200 : 30;
+      for (const bool bright : {true, false}) {
+        LabellingWorkspace ws(width, height, 100000);
+        ASSERT_EQ(label_blobs(view, 100, bright ? Polarity::bright : Polarity::dark, ws),
+                  LabelStatus::ok);
+        const std::vector<Blob> expected = flood_fill_blobs(view, 100, bright);
+        const auto blobs = ws.blobs();
+        ASSERT_EQ(blobs.size(), expected.size()) << "width " << width << " density " << density;
+        for (std::size_t i = 0; i < expected.size(); ++i) {
+          const std::string where = "width " + std::to_string(width) + ", blob " +
+                                    std::to_string(i) + (bright ? ", bright" : ", dark");
+          EXPECT_EQ(blobs[i].box.x, expected[i].box.x) << where;
+          EXPECT_EQ(blobs[i].box.y, expected[i].box.y) << where;
+          EXPECT_EQ(blobs[i].box.width, expected[i].box.width) << where;
+          EXPECT_EQ(blobs[i].box.height, expected[i].box.height) << where;
+          EXPECT_EQ(blobs[i].area_px, expected[i].area_px) << where;
+          EXPECT_EQ(blobs[i].touches_border, expected[i].touches_border) << where;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <vector>
 
 #include "kiloservo/core/random.hpp"
@@ -41,7 +42,7 @@ int brute_force_otsu(const std::vector<std::uint8_t>& pixels) {
 
 int fast_otsu(const std::vector<std::uint8_t>& pixels) {
   Histogram h{};
-  compute_histogram(ConstGrayView(pixels.data(), static_cast<int>(pixels.size()), 1), 1, h);
+  compute_histogram(ConstGrayView(pixels.data(), static_cast<int>(pixels.size()), 1), 1, 1, h);
   return otsu_threshold(h).threshold;
 }
 
@@ -83,7 +84,7 @@ TEST(Otsu, PutsTheThresholdAtTheTopOfTheLowerModeOfTwoLevels) {
   std::fill(pixels.begin() + 60, pixels.end(), std::uint8_t{200});
   const OtsuResult r = [&] {
     Histogram h{};
-    compute_histogram(ConstGrayView(pixels.data(), 100, 1), 1, h);
+    compute_histogram(ConstGrayView(pixels.data(), 100, 1), 1, 1, h);
     return otsu_threshold(h);
   }();
   EXPECT_EQ(r.threshold, 40);
@@ -101,18 +102,26 @@ TEST(Otsu, GivesTheOnlyLevelOfAUniformImageWithNothingAbove) {
   EXPECT_DOUBLE_EQ(r.mean_above, r.mean_below);
 }
 
-TEST(Otsu, HistogramCountsEveryPixelOfEveryStepthRowOfAStridedView) {
+TEST(Otsu, HistogramCountsEveryStepthPixelOfEveryStepthRowOfAStridedView) {
   std::vector<std::uint8_t> buffer(10 * 6, 255);
   const GrayView view(buffer.data() + 1, 8, 5, 10);  // stride 10, a sub-view
   for (int y = 0; y < 5; ++y)
     for (int x = 0; x < 8; ++x) view(x, y) = static_cast<std::uint8_t>(x);
-  Histogram full{}, half{};
-  compute_histogram(view, 1, full);
-  compute_histogram(view, 2, half);
+  Histogram full{}, half{}, grid{};
+  compute_histogram(view, 1, 1, full);
+  compute_histogram(view, 2, 1, half);
+  compute_histogram(view, 2, 3, grid);
   EXPECT_EQ(full[255], 0u);  // nothing outside the view counted
   EXPECT_EQ(full[3], 5u);
   EXPECT_EQ(half[2], 3u);  // rows 0, 2, 4
   EXPECT_EQ(half[3], 3u);
+  // Rows 0, 2, 4 from columns 0, 1, 2 on, every third: {0, 3, 6}, {1, 4, 7}, {2, 5}.
+  EXPECT_EQ(grid[255], 0u);
+  const std::array<std::uint32_t, 8> expected = {1, 1, 1, 1, 1, 1, 1, 1};
+  for (std::size_t g = 0; g < 8; ++g) EXPECT_EQ(grid[g], expected[g]) << "grey " << g;
+  std::uint32_t total = 0;
+  for (const std::uint32_t c : grid) total += c;
+  EXPECT_EQ(total, 8u);
 }
 
 }  // namespace

@@ -38,9 +38,11 @@ enum class Method { paper, edge_fit };
 struct DetectorConfig {
   Method method = Method::edge_fit;
   Polarity polarity = Polarity::automatic;  // automatic: bright, and dark if bright finds none
-  // The Otsu histogram samples every n-th row: features at least min_size_px tall are always
-  // sampled, and the threshold of a two-level image needs far fewer pixels than a frame holds.
+  // The Otsu histogram samples every n-th pixel of every m-th row: features at least
+  // min_size_px tall and wide are always sampled, and the threshold of a two-level image needs
+  // far fewer pixels than a frame holds (a 619 x 75 frame: ~5,800 of its 46,000).
   int histogram_row_step = 4;
+  int histogram_column_step = 2;
   double min_contrast_grey = 20;  // Otsu's two class means closer than this: no features
   // Gates on the thresholded blobs (features touching the border are always rejected).
   int min_area_px = 16;
@@ -103,6 +105,7 @@ class DetectorWorkspace {
   [[nodiscard]] int rejected_incomplete() const noexcept { return rejected_incomplete_; }
   [[nodiscard]] int rejected_size() const noexcept { return rejected_size_; }
   [[nodiscard]] int failed_fits() const noexcept { return failed_fits_; }
+  // Pixels at 255, estimated from the histogram's sample.
   [[nodiscard]] int saturated_px() const noexcept { return saturated_px_; }
 
  private:

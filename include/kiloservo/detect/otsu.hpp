@@ -19,9 +19,11 @@ namespace kiloservo::detect {
 
 using Histogram = std::array<std::uint32_t, 256>;
 
-// Counts every pixel of every `row_step`-th row (row_step >= 1; 1 = every pixel). Rows, not a
-// sparse grid, because whole rows are read at memory speed.
-void compute_histogram(ConstGrayView image, int row_step, Histogram& out) noexcept;
+// Counts every `column_step`-th pixel of every `row_step`-th row (steps >= 1; 1 and 1 = every
+// pixel). The sampled columns shift by one from one sampled row to the next, so that a column
+// step does not alias with a pattern's columns. The cost is the counting (one read-modify-write
+// of a table entry per pixel), not the reading: each step divides it.
+void compute_histogram(ConstGrayView image, int row_step, int column_step, Histogram& out) noexcept;
 
 struct OtsuResult {
   int threshold = 0;        // foreground is g > threshold
