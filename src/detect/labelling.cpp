@@ -155,7 +155,7 @@ LabellingWorkspace::LabellingWorkspace(int max_width, int max_height, int max_bl
   runs_.resize(max_runs);
   parent_.resize(max_runs);
   label_.resize(max_runs);
-  bits_.resize(static_cast<std::size_t>(std::max(max_width, 0)) / 64 + 1);
+  bits_.resize(2 * (static_cast<std::size_t>(std::max(max_width, 0)) / 64 + 1));
   blobs_.resize(static_cast<std::size_t>(std::max(max_blobs, 0)));
 }
 
@@ -173,10 +173,25 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   std::size_t count = 0;
   std::size_t prev_begin = 0;
   std::size_t prev_end = 0;
+  const auto words = static_cast<std::size_t>((image.width() + 63) / 64);
+  std::uint64_t* bits = ws.bits_.data();               // this row's mask
+  std::uint64_t* prev_bits = ws.bits_.data() + words;  // the row above's
   for (int y = 0; y < image.height(); ++y) {
     const std::size_t begin = count;
-    kRowMask(image.row(y), image.width(), threshold, above, ws.bits_.data());
-    count = row_runs(ws.bits_.data(), image.width(), y, runs, count);
+    kRowMask(image.row(y), image.width(), threshold, above, bits);
+    if (y > 0 && std::equal(bits, bits + words, prev_bits)) {
+      // The row above's runs again (the inside of rectangles): each touches the one above it
+      // and no other (neighbouring runs are a pixel apart at least), so it joins that one's blob.
+      for (std::size_t k = prev_begin; k < prev_end; ++k) {
+        runs[count] = {runs[k].x0, runs[k].x1, y};
+        parent[count++] = find_root(parent, static_cast<std::int32_t>(k));
+      }
+      prev_begin = begin;
+      prev_end = count;
+      continue;
+    }
+    std::swap(bits, prev_bits);
+    count = row_runs(prev_bits, image.width(), y, runs, count);
     std::size_t j = prev_begin;
     for (std::size_t i = begin; i < count; ++i) {
       const int a = runs[i].x0 - 1;

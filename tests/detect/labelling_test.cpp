@@ -130,18 +130,22 @@ std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool brig
 }
 
 // Random images of widths around the vector and word sizes (the pixels are read 16, 32 or 64 at
-// a time, with a shifted last block), in a strided view: the same blobs as the flood fill.
+// a time, with a shifted last block), with rows repeated, in a strided view: the same blobs as
+// the flood fill.
 TEST(Labelling, MatchesAFloodFillOnRandomImagesOfEveryWidthClass) {
   std::mt19937 rng(7);
   for (const int width : {1, 2, 15, 16, 17, 31, 32, 33, 63, 64, 65, 100, 127, 128, 129, 619}) {
     for (const double density : {0.2, 0.5, 0.8}) {
-      const int height = 9;
+      const int height = 12;
       const int stride = width + 5;
       std::vector<std::uint8_t> buffer(static_cast<std::size_t>(stride) * height + 8, 255);
       const GrayView view(buffer.data() + 3, width, height, stride);
       std::bernoulli_distribution on(density);
-      for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x) view(x, y) = on(rng) ? 200 : 30;
+      std::bernoulli_distribution repeat(0.4);  // a row like the one above (rectangles' insides)
+      for (int y = 0; y < height; ++y) {
+        const bool again = y > 0 && repeat(rng);
+        for (int x = 0; x < width; ++x) view(x, y) = again ? view(x, y - 1) : on(rng) ? 200 : 30;
+      }
       for (const bool bright : {true, false}) {
         LabellingWorkspace ws(width, height, 100000);
         ASSERT_EQ(label_blobs(view, 100, bright ? Polarity::bright : Polarity::dark, ws),

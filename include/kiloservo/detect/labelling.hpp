@@ -7,6 +7,10 @@
 // gives the same components and boxes as contour following, in one pass over the pixels and
 // without a binary image. Blobs come in the order of their first pixel (row-major).
 //
+// Speed: each row's mask is a bit set (16 or 32 pixels per compare); a row whose mask is the row
+// above's (the inside of rectangles: 60 of the default frame's 75 rows) takes the runs above
+// with their blobs, without finding its runs or their neighbours again.
+//
 // Real-time contract: the workspace is sized once for the largest image; label_blobs() is
 // noexcept, allocates nothing and takes time linear in the pixels plus the runs.
 #pragma once
@@ -72,7 +76,7 @@ class LabellingWorkspace {
   std::vector<Run> runs_;
   std::vector<std::int32_t> parent_;  // union-find over the runs
   std::vector<std::int32_t> label_;   // each run's blob index (-1: dropped)
-  std::vector<std::uint64_t> bits_;   // one row's foreground mask
+  std::vector<std::uint64_t> bits_;   // two rows' foreground masks (this one and the one above)
   std::vector<Blob> blobs_;
   std::size_t blob_count_ = 0;
   std::size_t dropped_ = 0;
