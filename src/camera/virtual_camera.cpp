@@ -90,6 +90,7 @@ struct VirtualCamera::Impl {
   Image scratch;  // for a region other than the scene's
   bool priority_set = false;
   std::atomic<double> last_render_s{0.0};
+  double last_exposure_s = 0.0;
   std::atomic<bool> kicker_stop{false};
   std::thread kicker;
   int kick_socket = -1;
@@ -210,10 +211,25 @@ struct VirtualCamera::Impl {
                                   &period_us);
     // The slots are Aravis' grid on the real-time clock (multiples of the period); a fill that
     // starts late (the thread woken late) waits for the next slot's margin only if it is ahead.
-    const auto now_us = static_cast<std::uint64_t>(g_get_real_time());
+    // The real-time clock's now (Aravis' slots are on it) and the host clock's at that moment:
+    // read between two host readings close together (a preemption between them would shift the
+    // exposure's time by its length).
+    double host_at_real_now = 0.0;
+    std::uint64_t now_us = 0;
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      const double h0 = host_now_s();
+      now_us = static_cast<std::uint64_t>(g_get_real_time());
+      const double h1 = host_now_s();
+      host_at_real_now = 0.5 * (h0 + h1);
+      if (h1 - h0 < 2e-6) break;
+    }
     const double to_next_s =
         period_us > 0 ? 1e-6 * static_cast<double>(period_us - now_us % period_us) : 0.0;
     const double wait_s = to_next_s - owner->config_.render_margin_s;
+    // The exposure's time: this slot's, on the grid, as a camera's timer gives it (the thread may
+    // wake late: it then renders the stage as it was at that time).
+    double t = host_at_real_now + wait_s;
+    if (!(t > last_exposure_s)) t = host_at_real_now;
     if (wait_s > 0.0 && wait_s < 0.1) {
       timespec ts{};
       clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -223,7 +239,7 @@ struct VirtualCamera::Impl {
       clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
     }
     const auto c0 = std::chrono::steady_clock::now();
-    const double t = host_now_s();
+    last_exposure_s = t;
     Vec2 p, v, a;
     owner->stage_->state(t, p, v, a);
     const auto& cam = owner->config_.scene.camera;

@@ -193,7 +193,10 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
     }
     // A skipped frame keeps the last row: its features do not move in stage coordinates.
     if (!started_) {
-      cv_->start(t + delay_s_, meas, row_);
+      // From where the stage will be when the first force acts (after a hold, the last brake
+      // still moves it until then).
+      const Vec2 from = encoder_->encoder().predict_um(t + delay_s_);
+      cv_->start(t + delay_s_, finite(from) ? from : meas, row_);
       started_ = true;
     }
     const auto s = cv_->step(t, row_, entered);
@@ -348,11 +351,18 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   if (holding_ && !stop_active_ && fault == nullptr) {
     // Frames are back and the position re-acquired: brake on to rest from the velocity each
     // frame measures (open loop only across frames without a measurement: the brake's model
-    // alone overshoots rest when its commands go out late), then servo from there.
-    const bool moving = hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0;
-    if (moving && enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
-      hold_velocity_um_s_ = eo.velocity_um_s;
+    // alone overshoots rest when its commands go out late), then servo from there. The velocity
+    // is the one the stage will have when this force acts, the sample-to-force delay on (the
+    // previous brake acts until then), and rest is a measured rest: within the stick velocity,
+    // where friction holds the stage. (Sized from the measurement itself and ending on the
+    // model's word, the brake overshot rest by a delay's braking, or by a period's when a
+    // command went out late, and the run-up began from a stage moving at ~1.5 mm/s.)
+    if (enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
+      const Vec2 v = encoder_->encoder().predict_velocity_um_s(t + delay_s_);
+      if (finite(v)) hold_velocity_um_s_ = v;
     }
+    if (std::abs(hold_velocity_um_s_.x) < mx_.stick_velocity_um_s) hold_velocity_um_s_.x = 0.0;
+    if (std::abs(hold_velocity_um_s_.y) < my_.stick_velocity_um_s) hold_velocity_um_s_.y = 0.0;
     if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
       out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
                                 brake_dt(t), period_s_);

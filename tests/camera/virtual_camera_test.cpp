@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 
@@ -62,7 +64,8 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   auto reference = sim::CameraSimulator::create(vcc.scene);
   ASSERT_TRUE(reference);
   Image expected(vcc.scene.camera.width_px, vcc.scene.camera.height_px);
-  int complete = 0, with_truth = 0, identical = 0;
+  int complete = 0, with_truth = 0, identical = 0, on_grid = 0;
+  double last_exposure = 0.0;
   Frame f;
   for (int i = 0; i < 100; ++i) {
     const FrameStatus s = (*cam)->next(f, 1.0);
@@ -88,6 +91,13 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
         }
         identical += same ? 1 : 0;
         EXPECT_LE(t.exposure_s, f.arrival_s + 1e-4);
+        // Exposures on the camera's timer: whole periods apart, however late its thread woke.
+        if (last_exposure > 0.0) {
+          const double periods = (t.exposure_s - last_exposure) * vcc.scene.camera.fps;
+          EXPECT_GE(periods, 0.5);
+          if (std::abs(periods - std::round(periods)) < 2e-3) ++on_grid;
+        }
+        last_exposure = t.exposure_s;
       }
     }
     (*cam)->release();
@@ -96,6 +106,7 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   EXPECT_GE(complete, 80);
   EXPECT_GE(with_truth, complete - 2);
   EXPECT_EQ(identical, with_truth);
+  EXPECT_EQ(on_grid, with_truth - 1);
   EXPECT_EQ((*cam)->counters().frames, static_cast<std::uint64_t>(complete));
 }
 

@@ -10,9 +10,12 @@
 //
 // Timing: Aravis' camera thread starts a frame at each period's start and polls without sleeping
 // until the next one. The fill callback first sleeps until render_margin_s before the next slot,
-// then renders and returns: the frames stay periodic, their time is the render's, and the thread
-// is busy only ~60 % of the time — so it can run SCHED_FIFO (fifo_priority) without exhausting
-// the kernel's real-time budget.
+// then renders and returns: the frames stay periodic, and the thread is busy only ~60 % of the
+// time — so it can run SCHED_FIFO (fifo_priority) without exhausting the kernel's real-time
+// budget. A frame's exposure time is that moment on the slots' grid, as a camera's timer gives
+// it: a thread woken late renders the stage as it was then (with the time of the wake-up, the
+// host's wake-up jitter became exposure-time jitter, and the tracking error of `kiloservo run`
+// grew from the simulation's ~0.008 µm RMS to ~0.03 µm).
 //
 // Threads: the fake camera's own thread renders (the renderer takes ~0.2 ms per frame) and sends
 // the packets; command()/state() take a mutex held for the integration only. The truth of the
