@@ -12,7 +12,9 @@
 // until the next one. The fill callback first sleeps until render_margin_s before the next slot,
 // then renders and returns: the frames stay periodic, and the thread is busy only ~60 % of the
 // time — so it can run SCHED_FIFO (fifo_priority) without exhausting the kernel's real-time
-// budget. A frame's exposure time is that moment on the slots' grid, as a camera's timer gives
+// budget. The margin is what a late wake-up may cost before the frame misses its slot and the
+// next one with it: 0.6 ms made 993–995 fps in three 10 s runs of `kiloservo run` on a shared
+// 2-core machine where 0.4 ms made 964–985. A frame's exposure time is that moment on the slots' grid, as a camera's timer gives
 // it: a thread woken late renders the stage as it was then (with the time of the wake-up, the
 // host's wake-up jitter became exposure-time jitter, and the tracking error of `kiloservo run`
 // grew from the simulation's ~0.008 µm RMS to ~0.03 µm).
@@ -50,7 +52,7 @@ struct VirtualCameraConfig {
   std::string serial = "KS0001";
   double packet_loss = 0.0;  // probability that a GVSP packet is dropped, [0, 0.5]
   int fifo_priority = 0;     // >0: the camera's thread (render + send) at this SCHED_FIFO priority
-  double render_margin_s = 4e-4;  // render this long before the next frame's slot (see below)
+  double render_margin_s = 6e-4;  // render this long before the next frame's slot (see above)
   int cpu = -1;                   // pin the camera's thread to this CPU (negative: no affinity)
 };
 
