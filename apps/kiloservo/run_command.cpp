@@ -44,6 +44,8 @@ nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
   j["frames_complete"] = r.frames_complete;
   j["frames_incomplete"] = r.frames_incomplete;
   j["frames_missed"] = r.frames_missed;
+  j["periods_skipped"] = r.periods_skipped;
+  j["frames_too_late"] = r.frames_too_late;
   j["frames_received_pct"] =
       r.frames_expected > 0
           ? 100.0 * static_cast<double>(r.frames_complete) / static_cast<double>(r.frames_expected)
@@ -148,6 +150,8 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
               num("frames_received_pct").c_str());
   std::printf("  %s %s + %s\n", label("frames incomplete + never arrived").c_str(),
               num("frames_incomplete").c_str(), num("frames_missed").c_str());
+  std::printf("  %s %s / %s\n", label("periods skipped on time / frames late").c_str(),
+              num("periods_skipped").c_str(), num("frames_too_late").c_str());
   std::printf("  %s %s fps\n", label("frame rate").c_str(), num("frame_rate_fps").c_str());
   std::printf("  %s %s / %s / %s\n", label("arrival → command µs p50/p99/max").c_str(),
               num("loop_latency_us_p50").c_str(), num("loop_latency_us_p99").c_str(),

@@ -166,9 +166,20 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       servo->stop("interrupted", last_t);
       end = End::kInterrupt;
     }
+    // The next period's frame is due when its force should act, the design delay after its
+    // exposure (a fifth of a period of grace): past that, the period is skipped on time, the
+    // controllers running on the prediction and the force going out, and that frame, if it still
+    // comes, is not used (its period is done: the controllers run once a period). Waiting for
+    // it instead held the force before it for two periods when the camera never made the frame:
+    // mid-move in stop-and-go, a 14 µm overshoot and a step that timed out.
+    const bool skip_due = have_first && stall_from < 0.0 && grace_until < 0.0 &&
+                          !servo->stopping() && !servo->holding();
+    const double skip_at = t0 + last_t + T + servo->sample_to_force_delay_s() + 0.2 * T;
+    const double watchdog = last_arrival + cfg.watchdog_periods * T;
     const double deadline = stall_from >= 0.0    ? next_tick
                             : grace_until >= 0.0 ? grace_until
-                                                 : last_arrival + cfg.watchdog_periods * T;
+                            : skip_due           ? std::min(skip_at, watchdog)
+                                                 : watchdog;
     const double timeout =
         have_first ? std::max(0.0, deadline - host_now_s()) : cfg.first_frame_timeout_s;
     const FrameStatus status = source.next(frame, timeout);
@@ -185,6 +196,26 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       if (stall_from < 0.0 && grace_until < 0.0 && got - deadline > T) {
         ++res.loop_stalls;
         grace_until = got + T;
+        continue;
+      }
+      if (skip_due && got < watchdog) {
+        const double ts = last_t + T;
+        servo->skip(ts);
+        const control::ServoOutput& so = servo->output();
+        send(so.force_n, t0 + ts + servo->sample_to_force_delay_s());
+        ++res.periods_skipped;
+        LogRecord r;
+        r.rec.t_s = ts;
+        r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
+        r.rec.measured_um = so.measured_um;
+        r.rec.reference_um = so.servoed ? so.reference_um : so.measured_um;
+        r.rec.force_n = so.force_n;
+        r.rec.loop_us = nan;
+        r.rec.status = so.status;
+        r.arrival_us = r.exposure_us = nan;
+        r.frame = false;
+        push(r);
+        last_t = ts;
         continue;
       }
       // No frame for watchdog_periods (or one more period of a hold): brake now.
@@ -235,6 +266,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     camera::ExposureTruth tr;
     const bool known = truth != nullptr && truth->truth(frame.frame_id, tr);
     const double exposure = known ? tr.exposure_s : frame.exposure_s;
+    const bool after_first = have_first;
     if (!have_first) {
       have_first = true;
       t0 = exposure;
@@ -246,6 +278,17 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     last_exposure = exposure;
     last_arrival = frame.arrival_s;
     const double t = exposure - t0;
+    if (after_first && t < last_t + 0.5 * T) {  // its period was skipped on time
+      ++res.frames_too_late;
+      res.frames_missed += frame.missed_before;
+      if (status == FrameStatus::kOk) {
+        ++res.frames_complete;
+      } else {
+        ++res.frames_incomplete;
+      }
+      source.release();
+      continue;
+    }
     // Frames that never arrived: predicted across (ServoLoop counts them against its limit).
     const auto max_skip = static_cast<std::uint64_t>(cfg.loop.max_skipped_frames) + 1;
     // (Not before the last command: a stall's brake commands already covered those periods.)

@@ -164,16 +164,23 @@ TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) 
   for (std::size_t i = 0; i < frames.size(); ++i) {
     if (!std::isnan(r->arrival_to_command_us[i])) last_frame = i;
   }
-  ASSERT_LT(last_frame + 1, frames.size()) << "no brake command after the last frame";
-  EXPECT_STREQ(frames[last_frame + 1].status, "hold");
-  const double gap_periods = (frames[last_frame + 1].t_s - frames[last_frame].t_s) * 1000.0;
+  // The periods before the watchdog's are skipped on time (predicted, servoing on), then the
+  // brake.
+  std::size_t first_brake = last_frame + 1;
+  while (first_brake < frames.size() && std::string(frames[first_brake].status) == "skipped") {
+    ++first_brake;
+  }
+  ASSERT_LT(first_brake, frames.size()) << "no brake command after the last frame";
+  EXPECT_STREQ(frames[first_brake].status, "hold");
+  EXPECT_LE(first_brake - last_frame - 1, 2u);  // at most two periods skipped before it
+  const double gap_periods = (frames[first_brake].t_s - frames[last_frame].t_s) * 1000.0;
   std::printf("first brake %.2f periods after the last frame's exposure; loop stalls %llu\n",
               gap_periods, static_cast<unsigned long long>(r->loop_stalls));
   if (r->loop_stalls == 0) {
     EXPECT_LE(gap_periods, 3.0 + 1.0);  // + the exposure-to-arrival time
   }
   // Never servoing again after it: every later record is a brake.
-  for (std::size_t i = last_frame + 1; i < frames.size(); ++i) {
+  for (std::size_t i = first_brake; i < frames.size(); ++i) {
     EXPECT_TRUE(std::string(frames[i].status) == "hold" ||
                 std::string(frames[i].status) == "camera-lost")
         << i << ": " << frames[i].status;
