@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <thread>
 
@@ -36,41 +37,55 @@ void LiveStage::reset(double t_s) noexcept {
   std::lock_guard lock(mutex_);
   if (plant_->stage) plant_->stage->reset();
   force_n_ = {};
+  until_s_ = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
   t_s_ = t_s;
   n_pending_ = 0;
 }
 
+void LiveStage::take(const Pending& command) noexcept {
+  force_n_ = command.force_n;
+  const double from = std::max(command.t_s, t_s_);
+  until_s_ = {from + command.for_s.x, from + command.for_s.y};
+}
+
 void LiveStage::integrate_to(double t_s) noexcept {
-  const double dt = t_s - t_s_;
-  if (dt <= 0.0 || !plant_->stage) return;
-  plant_->stage->step(force_n_, dt);
-  t_s_ = t_s;
+  if (!plant_->stage) return;
+  // In pieces at the ends of the axes' forces.
+  while (t_s > t_s_) {
+    double to = t_s;
+    if (until_s_.x > t_s_) to = std::min(to, until_s_.x);
+    if (until_s_.y > t_s_) to = std::min(to, until_s_.y);
+    const Vec2 f{t_s_ < until_s_.x ? force_n_.x : 0.0, t_s_ < until_s_.y ? force_n_.y : 0.0};
+    plant_->stage->step(f, to - t_s_);
+    t_s_ = to;
+  }
 }
 
 void LiveStage::advance(double t_s) noexcept {
   std::size_t k = 0;
   for (; k < n_pending_ && pending_[k].t_s <= t_s; ++k) {
     integrate_to(pending_[k].t_s);
-    force_n_ = pending_[k].force_n;
+    take(pending_[k]);
   }
   for (std::size_t i = k; i < n_pending_; ++i) pending_[i - k] = pending_[i];
   n_pending_ -= k;
   integrate_to(t_s);
 }
 
-void LiveStage::command(Vec2 force_n, double t_s) noexcept {
+void LiveStage::command(Vec2 force_n, double t_s, Vec2 for_s) noexcept {
   std::lock_guard lock(mutex_);
   const double t = std::max({t_s, t_s_, n_pending_ > 0 ? pending_[n_pending_ - 1].t_s : t_s});
   if (n_pending_ == kPending) {  // eight commands ahead of the plant: the oldest acts now
-    force_n_ = pending_[0].force_n;
+    take(pending_[0]);
     for (std::size_t i = 1; i < n_pending_; ++i) pending_[i - 1] = pending_[i];
     --n_pending_;
   }
+  const Pending c{force_n, t, for_s};
   if (t <= t_s_) {
-    force_n_ = force_n;
+    take(c);
     return;
   }
-  pending_[n_pending_++] = {force_n, t};
+  pending_[n_pending_++] = c;
 }
 
 void LiveStage::state(double t_s, Vec2& position_um, Vec2& velocity_um_s,

@@ -27,12 +27,17 @@ bool finite(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
 // The controlled stop: brake the last known velocity open loop, then no force. The model steps
 // by dt_s; the force is sized for the period it will act (dt_s, or at least `period_s` when dt_s
 // is 0: a frame handled late, whose command still acts a period, must not take a noise-sized
-// velocity for one to stop within no time).
+// velocity for one to stop within no time). `for_s`: how long each axis's force acts, the time
+// it takes to stop that axis (infinite where it does not brake): the drive ends it there, so
+// that a next command that comes late, or not at all, does not drive the stage back.
 Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwardModel& my,
-                double decel_m_s2, double dt_s, double period_s) noexcept {
+                double decel_m_s2, double dt_s, double period_s, Vec2& for_s) noexcept {
   Vec2 f;
+  constexpr double kForever = std::numeric_limits<double>::infinity();
+  for_s = {kForever, kForever};
   double* v[2] = {&velocity_um_s.x, &velocity_um_s.y};
   double* out[2] = {&f.x, &f.y};
+  double* lasts[2] = {&for_s.x, &for_s.y};
   const FeedForwardModel* m[2] = {&mx, &my};
   for (int i = 0; i < 2; ++i) {
     const double vel = *v[i] * 1e-6;
@@ -47,6 +52,7 @@ Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwa
     double force = m[i]->mass_kg * a + friction;
     if (force * vel > 0.0) force = 0.0;  // never push along the motion
     *out[i] = force;
+    *lasts[i] = std::abs(vel / a);
     *v[i] = (vel + (force - friction) / m[i]->mass_kg * dt_s) * 1e6;
     if (*v[i] * vel < 0.0) *v[i] = 0.0;
   }
@@ -233,6 +239,8 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
     return;
   }
   out_.force_n = {ax_.force_n(), ay_.force_n()};
+  out_.force_for_s = {std::numeric_limits<double>::infinity(),
+                      std::numeric_limits<double>::infinity()};
   if (!finite(out_.force_n)) fault = "non-finite";
 }
 
@@ -252,7 +260,7 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
   }
   if (stop_active_) {
     out_.force_n = stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                              brake_dt(t), period_s_);
+                              brake_dt(t), period_s_, out_.force_for_s);
     out_.status = fault != nullptr ? fault : "stopped";
   }
   last_t_s_ = t;
@@ -265,7 +273,7 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
     command_t_s_ = t;
     encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
                                 model_acceleration(out_.force_n.y, v.y, my_)},
-                               command_from_s_);
+                               command_from_s_, out_.force_for_s);
   }
 }
 
@@ -308,15 +316,22 @@ ServoStatus ServoLoop::hold(double t) noexcept {
     holding_ = true;
     brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
     ++holds_;
-    const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
-    hold_velocity_um_s_ = finite(v) ? v : Vec2{};
+    hold_velocity_um_s_ = {};
   }
+  // The velocity from the encoder's prediction: its last measurement and the forces commanded
+  // since, each for as long as it acted (the brake's own model steps a period a command, and a
+  // command that comes late finds the stage stopped where the model has it moving).
+  if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(t); finite(v)) {
+    hold_velocity_um_s_ = v;
+  }
+  if (std::abs(hold_velocity_um_s_.x) < mx_.stick_velocity_um_s) hold_velocity_um_s_.x = 0.0;
+  if (std::abs(hold_velocity_um_s_.y) < my_.stick_velocity_um_s) hold_velocity_um_s_.y = 0.0;
   const Vec2 predicted = encoder_->encoder().predict_um(t);
   out_.measured_um = out_.reference_um = predicted;
   const char* fault = finite(predicted) ? nullptr : "non-finite";
   if (fault == nullptr) {
     out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                              brake_dt(t), period_s_);
+                              brake_dt(t), period_s_, out_.force_for_s);
     out_.status = "hold";
   }
   finish(fault, t);
@@ -336,16 +351,7 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   out_.servoed = false;
   out_.position_ok = enc_status == encoder::EncoderStatus::ok;
   skipped_in_row_ = 0;
-  const char* fault = nullptr;
-  if (encoder_->track_status() == detect::TrackStatus::detect_failed) fault = "detect-failed";
-  if (enc_status == encoder::EncoderStatus::ok) {
-    coast_frames_ = 0;
-  } else if (enc_status == encoder::EncoderStatus::too_few_features && ++coast_frames_ <= 3) {
-    // coasting on the prediction
-  } else if (fault == nullptr) {
-    fault = encoder::to_string(enc_status);
-  }
-  if (!finite(eo.position_um)) fault = "non-finite";
+  const char* fault = encoder_fault(enc_status);
   last_meas_um_ = eo.position_um;
   last_velocity_um_s_ = eo.velocity_um_s;
   if (holding_ && !stop_active_ && fault == nullptr) {
@@ -365,7 +371,7 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
     if (std::abs(hold_velocity_um_s_.y) < my_.stick_velocity_um_s) hold_velocity_um_s_.y = 0.0;
     if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
       out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                                brake_dt(t), period_s_);
+                                brake_dt(t), period_s_, out_.force_for_s);
       out_.status = "hold";
       finish(nullptr, t);
       return ServoStatus::kServoing;
@@ -374,6 +380,33 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
   }
   if (!stop_active_ && fault == nullptr) servo(eo.position_um, t, true, fault);
   finish(fault, t);
+  return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
+}
+
+const char* ServoLoop::encoder_fault(encoder::EncoderStatus status) noexcept {
+  const char* fault = nullptr;
+  if (encoder_->track_status() == detect::TrackStatus::detect_failed) fault = "detect-failed";
+  if (status == encoder::EncoderStatus::ok) {
+    coast_frames_ = 0;
+  } else if (status == encoder::EncoderStatus::too_few_features && ++coast_frames_ <= 3) {
+    // coasting on the prediction
+  } else if (fault == nullptr) {
+    fault = encoder::to_string(status);
+  }
+  if (!finite(encoder_->encoder().output().position_um)) fault = "non-finite";
+  return fault;
+}
+
+ServoStatus ServoLoop::measure(ConstGrayView image, double t) noexcept {
+  if (holding_ || stop_active_ || !std::isfinite(t) || t > last_t_s_) {
+    return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
+  }
+  const auto enc_status = encoder_->step(image, t);
+  if (const char* fault = encoder_fault(enc_status); fault != nullptr) {
+    stop(fault, last_t_s_);
+  } else if (enc_status == encoder::EncoderStatus::ok) {
+    skipped_in_row_ = 0;
+  }
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 

@@ -100,8 +100,9 @@ void VisualEncoder::home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
   home_velocity_known_ = true;
 }
 
-void VisualEncoder::set_acceleration(Vec2 a, double from_t_s) noexcept {
+void VisualEncoder::set_acceleration(Vec2 a, double from_t_s, Vec2 for_s) noexcept {
   if (!std::isfinite(a.x) || !std::isfinite(a.y) || !std::isfinite(from_t_s)) return;
+  if (!(for_s.x >= 0.0) || !(for_s.y >= 0.0)) return;
   model_ = true;
   // A later command replaces what was commanded from its time on.
   while (n_segments_ > 0 && segments_[n_segments_ - 1].t_s >= from_t_s) --n_segments_;
@@ -111,25 +112,35 @@ void VisualEncoder::set_acceleration(Vec2 a, double from_t_s) noexcept {
     for (std::size_t i = 1; i < n_segments_; ++i) segments_[i - 1] = segments_[i];
     --n_segments_;
   }
-  segments_[n_segments_++] = {from_t_s, a};
+  segments_[n_segments_++] = {from_t_s, a, for_s};
 }
 
 void VisualEncoder::retime_acceleration(double from_t_s) noexcept {
   if (n_segments_ == 0 || !std::isfinite(from_t_s)) return;
-  const Vec2 a = segments_[--n_segments_].a_um_s2;
-  set_acceleration(a, from_t_s);
+  const Segment last = segments_[--n_segments_];
+  set_acceleration(last.a_um_s2, from_t_s, last.for_s);
 }
 
 void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept {
-  dx = dv = {};
-  for (std::size_t i = 0; i < n_segments_; ++i) {
-    const double lo = std::max(segments_[i].t_s, last_t_s_);
-    const double hi = i + 1 < n_segments_ ? std::min(segments_[i + 1].t_s, t_s) : t_s;
-    if (!(hi > lo)) continue;
-    const double dt = hi - lo;
-    dx += dt * dv + (0.5 * dt * dt) * segments_[i].a_um_s2;
-    dv += dt * segments_[i].a_um_s2;
+  double dxa[2] = {0.0, 0.0}, dva[2] = {0.0, 0.0};
+  for (int axis = 0; axis < 2; ++axis) {
+    double& x = dxa[axis];
+    double& v = dva[axis];
+    for (std::size_t i = 0; i < n_segments_; ++i) {
+      const Segment& seg = segments_[i];
+      const double lo = std::max(seg.t_s, last_t_s_);
+      const double hi = i + 1 < n_segments_ ? std::min(segments_[i + 1].t_s, t_s) : t_s;
+      if (!(hi > lo)) continue;
+      // The acceleration until its end, then the velocity reached.
+      const double a = axis == 0 ? seg.a_um_s2.x : seg.a_um_s2.y;
+      const double end = seg.t_s + (axis == 0 ? seg.for_s.x : seg.for_s.y);
+      const double dt = std::max(std::min(hi, end) - lo, 0.0);
+      x += (hi - lo) * v + dt * (0.5 * dt + (hi - lo - dt)) * a;
+      v += dt * a;
+    }
   }
+  dx = {dxa[0], dxa[1]};
+  dv = {dva[0], dva[1]};
 }
 
 void VisualEncoder::restart_known_motion(double t_s) noexcept {

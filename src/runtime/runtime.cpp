@@ -150,13 +150,15 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   // The stage's drive takes each force from `earliest` or when it is sent, whichever is later,
   // and never before the force sent before it; the encoder predicts that force's motion from then.
   double last_apply = -std::numeric_limits<double>::infinity();
-  const auto send = [&](Vec2 force_n, double earliest) {
+  // A brake's force ends where it stops the stage (ServoOutput::force_for_s).
+  const auto send = [&](const control::ServoOutput& so, double earliest) {
     if (stage == nullptr) return;
     last_apply = std::max({host_now_s(), earliest, last_apply});
-    stage->command(force_n, last_apply);
+    stage->command(so.force_n, last_apply, so.force_for_s);
     servo->applied(last_apply - t0);
   };
-  double grace_until = -1.0;  // after the loop thread itself stalled: the camera's one period
+  double grace_until = -1.0;     // after the loop thread itself stalled: the camera's one period
+  bool skipped_on_time = false;  // the last period handled was skipped on time (no frame yet)
   bool relock_failed = false, late = false;
   double relock_stall_ms = 0.0;
   double run_up_from = 0.0;
@@ -169,8 +171,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     // The next period's frame is due when its force should act, the design delay after its
     // exposure (a fifth of a period of grace): past that, the period is skipped on time, the
     // controllers running on the prediction and the force going out, and that frame, if it still
-    // comes, is not used (its period is done: the controllers run once a period). Waiting for
-    // it instead held the force before it for two periods when the camera never made the frame:
+    // comes, only gives the encoder its measurement (the controllers run once a period). Waiting
+    // for it instead held the force before it for two periods when the camera never made the frame:
     // mid-move in stop-and-go, a 14 µm overshoot and a step that timed out.
     const bool skip_due = have_first && stall_from < 0.0 && grace_until < 0.0 &&
                           !servo->stopping() && !servo->holding();
@@ -202,8 +204,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
         const double ts = last_t + T;
         servo->skip(ts);
         const control::ServoOutput& so = servo->output();
-        send(so.force_n, t0 + ts + servo->sample_to_force_delay_s());
+        send(so, t0 + ts + servo->sample_to_force_delay_s());
         ++res.periods_skipped;
+        skipped_on_time = true;
         LogRecord r;
         r.rec.t_s = ts;
         r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
@@ -230,7 +233,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       const double t = std::max(got - t0, last_t + 1e-6);
       servo->hold(t);
       const control::ServoOutput& so = servo->output();
-      send(so.force_n, -std::numeric_limits<double>::infinity());  // the brake acts at once
+      send(so, -std::numeric_limits<double>::infinity());  // the brake acts at once
       ++res.hold_ticks;
       next_tick = got + T;
       LogRecord r;
@@ -245,6 +248,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       r.frame = false;
       push(r);
       last_t = t;
+      skipped_on_time = false;
       if (servo->stopping()) {
         rest_frames = at_rest(so.force_n) ? rest_frames + 1 : 0;
         if (rest_frames >= 5) break;
@@ -278,10 +282,11 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     last_exposure = exposure;
     last_arrival = frame.arrival_s;
     const double t = exposure - t0;
-    if (after_first && t < last_t + 0.5 * T) {  // its period was skipped on time
+    if (after_first && skipped_on_time && t < last_t + 0.5 * T) {  // its period was skipped
       ++res.frames_too_late;
       res.frames_missed += frame.missed_before;
       if (status == FrameStatus::kOk) {
+        servo->measure(frame.image, t);  // the encoder's measurement, not the controllers again
         ++res.frames_complete;
       } else {
         ++res.frames_incomplete;
@@ -309,7 +314,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     // The drive latches the force at the design delay after the exposure (what the controller
     // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
     // late).
-    send(so.force_n, t0 + t + servo->sample_to_force_delay_s());
+    send(so, t0 + t + servo->sample_to_force_delay_s());
     source.release();
     if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&
         end == End::kDuration && !relock_failed) {
@@ -342,6 +347,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     if (tc - exposure > T) ++res.deadline_misses;
     push(r);
     last_t = t;
+    skipped_on_time = false;
     if (servo->stopping()) {
       if (end == End::kDuration && servo->first_fault() != nullptr) end = End::kFault;
       rest_frames = at_rest(so.force_n) ? rest_frames + 1 : 0;
@@ -355,7 +361,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   if (end == End::kCamera) {
     const double since_ms = (host_now_s() - last_arrival) * 1e3;
     servo->stop("camera-lost", last_t);
-    if (stage != nullptr) stage->command(servo->output().force_n, host_now_s());
+    if (stage != nullptr) {
+      stage->command(servo->output().force_n, host_now_s(), servo->output().force_for_s);
+    }
     char wd[32];
     std::snprintf(wd, sizeof wd, "%.3g", cfg.watchdog_periods);
     res.stop_reason =
@@ -370,7 +378,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       std::this_thread::sleep_for(std::chrono::duration<double>(T));
       t += T;
       servo->stop("camera-lost", t);
-      if (stage != nullptr) stage->command(servo->output().force_n, host_now_s());
+      if (stage != nullptr) {
+        stage->command(servo->output().force_n, host_now_s(), servo->output().force_for_s);
+      }
       rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
       if (rest_frames >= 5) break;
     }

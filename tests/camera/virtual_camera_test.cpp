@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
@@ -49,6 +50,11 @@ TEST(LiveStage, AForceActsFromItsCommandTimeInOrder) {
   stage.command({0.0, -2.0}, 10.004);  // not before the one given first: from 5 ms on as well
   stage.state(10.006, x, v, a);
   EXPECT_NEAR(v.y, -2000.0, 1e-6);
+  // A force for a while only (a brake to rest): x for 0.5 ms, then none, however long after.
+  stage.command({-1.0, 2.0}, 10.007, {0.0005, std::numeric_limits<double>::infinity()});
+  stage.state(10.010, x, v, a);
+  EXPECT_NEAR(v.x, 1000.0 - 500.0, 1e-6);
+  EXPECT_NEAR(v.y, -2000.0 + 2000.0 * 2.0, 1e-6);  // -2 m/s² until 7 ms, then +2 m/s²
 }
 
 TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {

@@ -13,6 +13,7 @@
 
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/xy_stage.hpp"
+#include "loop_fixture.hpp"
 
 namespace kiloservo::control {
 namespace {
@@ -85,79 +86,178 @@ TEST(ClosedLoop, ACameraFailureWhileMovingBrakesToRestWithoutRunaway) {
   }
 }
 
-// A camera stall at 20 mm/s, as the real-time loop meets it: no frames for 8 periods (the brake
-// on the host clock, each force at once), then frames again, whose forces act at the design delay
-// after their exposure; the one that brings the stage to rest goes out late and the frame after
-// it never comes, so that brake force acts two periods. The brake must still end at rest, not
-// drive the stage back (sized from the velocity at the frame instead of at the force's time, and
-// ending on its model's word, it did: ~1.5 mm/s backwards), and the new run-up must start where
-// the stage is, so that it tracks as the first one did.
-TEST(ServoLoop, AStallIsBrakedToRestAndTheRunUpStartsWhereTheStageIs) {
-  const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+// A camera stall as the real-time loop meets it: no frames for some periods, the brake on the
+// host clock (the watchdog's, from three periods on; each force at once), then frames again,
+// whose forces act at the design delay after their exposure.
+struct Stall {
+  double velocity_um_s = 20000.0;
+  int periods = 8;                 // without frames
+  int ticks_missed_from = -1;      // brake ticks the loop thread misses (host stall), by
+  int ticks_missed_to = -1;        // period of the stall, inclusive
+  bool late_end_of_brake = false;  // the frame force that ends the brake goes out late, and
+                                   // the two frames after it never come
+};
+
+struct StallRun {
+  double resumed_at = -1.0;
+  double lowest_velocity_um_s = std::numeric_limits<double>::infinity();  // from the stall on
+  double worst_before_um = 0.0, worst_after_run_up_um = 0.0;              // |reference − true|
+  std::uint64_t faults = 0, resumed = 0;
+};
+
+StallRun run_stall(const Stall& stall) {
+  ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+  c.velocity_um_s = stall.velocity_um_s;
   auto loop = ServoLoop::create(c).value();
   auto stage = sim::XyStage::create(c.stage).value();
   auto render = sim::CameraSimulator::create(c.scene).value();
   Image image(c.scene.camera.width_px, c.scene.camera.height_px);
   const double T = 1.0 / c.scene.camera.fps, delay = loop.sample_to_force_delay_s();
-  // The drive: each force from its time on, in the order sent.
+  // The drive: each force from its time on, in the order sent, each axis's for its duration.
+  struct Command {
+    double at;
+    Vec2 force, for_s;
+  };
   double t_stage = 0.0, last_apply = 0.0;
-  Vec2 force{};
-  std::vector<std::pair<double, Vec2>> pending;
+  Vec2 force{}, until{1e300, 1e300};
+  std::vector<Command> pending;
+  const auto run_to = [&](double to) {  // the force in effect, in pieces at the axes' ends
+    while (to > t_stage) {
+      const double end =
+          std::min({to, until.x > t_stage ? until.x : to, until.y > t_stage ? until.y : to});
+      stage.step({t_stage < until.x ? force.x : 0.0, t_stage < until.y ? force.y : 0.0},
+                 end - t_stage);
+      t_stage = end;
+    }
+  };
   const auto advance = [&](double to) {
     std::size_t k = 0;
-    for (; k < pending.size() && pending[k].first <= to; ++k) {
-      stage.step(force, pending[k].first - t_stage);
-      t_stage = pending[k].first;
-      force = pending[k].second;
+    for (; k < pending.size() && pending[k].at <= to; ++k) {
+      run_to(pending[k].at);
+      force = pending[k].force;
+      until = {pending[k].at + pending[k].for_s.x, pending[k].at + pending[k].for_s.y};
     }
     pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(k));
-    stage.step(force, to - t_stage);
-    t_stage = to;
+    run_to(to);
   };
   const auto send = [&](double at) {
     last_apply = std::max(at, last_apply);
-    pending.emplace_back(last_apply, loop.output().force_n);
+    pending.push_back({last_apply, loop.output().force_n, loop.output().force_for_s});
     loop.applied(last_apply);
   };
-  const double stall_from = 0.3, stall_to = stall_from + 8 * T;
+  StallRun out;
+  const double stall_from = 0.3;
   std::optional<double> late;  // the frame whose force goes out late
-  double min_v_after = std::numeric_limits<double>::infinity(), resumed_at = -1.0;
-  double worst_first = 0.0, worst_again = 0.0;
   std::uint64_t id = 0;
-  for (double t = 0.0; t < 0.7; t += T) {
+  for (int k = 0; k < 700; ++k) {
+    const double t = k * T;
     advance(t);
-    if (t >= stall_from && t < stall_to) {
-      if (t >= stall_from + 3 * T) {  // the watchdog: three periods without a frame
+    if (t >= stall_from)
+      out.lowest_velocity_um_s = std::min(out.lowest_velocity_um_s, stage.velocity_um_s().x);
+    const int in_stall = k - static_cast<int>(std::lround(stall_from / T));
+    if (in_stall >= 0 && in_stall < stall.periods) {
+      const bool missed = in_stall >= stall.ticks_missed_from && in_stall <= stall.ticks_missed_to;
+      if (in_stall >= 3 && !missed) {
         loop.hold(t);
         send(t);
       }
       continue;
     }
-    if (late && t < *late + 1.5 * T) continue;  // the frame after the late one: never made
+    if (late && t < *late + 2.5 * T) continue;
     render.render(stage.position_um(), stage.velocity_um_s(), id++, image.view());
     const bool holding = loop.holding();
     loop.step(image.view(), t);
-    if (holding && !loop.holding()) resumed_at = t;
+    if (holding && !loop.holding()) out.resumed_at = t;
     // The force that ends the brake (velocity below 2 mm/s): out 0.8 ms late.
-    const bool end_of_brake = holding && !late && std::abs(stage.velocity_um_s().x) < 2000.0;
+    const bool end_of_brake =
+        stall.late_end_of_brake && holding && !late && std::abs(stage.velocity_um_s().x) < 2000.0;
     if (end_of_brake) late = t;
     send(t + delay + (end_of_brake ? 8e-4 : 0.0));
-    if (t >= stall_from) min_v_after = std::min(min_v_after, stage.velocity_um_s().x);
     const double e = std::abs(loop.output().reference_um.x - stage.position_um().x);
-    if (t > c.skip_s && t < stall_from) worst_first = std::max(worst_first, e);
-    if (resumed_at > 0.0 && t > resumed_at + c.skip_s) worst_again = std::max(worst_again, e);
+    if (t > c.skip_s && t < stall_from) out.worst_before_um = std::max(out.worst_before_um, e);
+    if (out.resumed_at > 0.0 && t > out.resumed_at + c.skip_s) {
+      out.worst_after_run_up_um = std::max(out.worst_after_run_up_um, e);
+    }
   }
-  ASSERT_GT(resumed_at, 0.0);
-  EXPECT_EQ(loop.faults(), 0U) << loop.first_fault();
-  EXPECT_EQ(loop.resumed(), 1U);
+  out.faults = loop.faults();
+  out.resumed = loop.resumed();
   std::printf(
-      "resumed at %.3f s; lowest velocity after the stall %.1f um/s; worst tracking "
-      "error %.4f um before it, %.4f um after the new run-up\n",
-      resumed_at, min_v_after, worst_first, worst_again);
-  // The late force's extra period of braking leaves a creep back that friction stops at once:
-  // within twice the stick velocity (the old brake: -2.6 mm/s, and 0.66 um after the run-up).
-  EXPECT_GT(min_v_after, -2.0 * c.stage.x.stick_velocity_um_s);
-  EXPECT_LT(worst_again, 2.0 * worst_first + 0.01);
+      "resumed at %.3f s (faults %llu); lowest velocity from the stall on %.1f um/s; worst "
+      "tracking error %.4f um before it, %.4f um after the new run-up\n",
+      out.resumed_at, static_cast<unsigned long long>(out.faults), out.lowest_velocity_um_s,
+      out.worst_before_um, out.worst_after_run_up_um);
+  return out;
+}
+
+// At 20 mm/s; the force that brings the stage to rest goes out late and no command follows it
+// for three periods. The brake must end at rest, not drive the stage back (sized from the
+// velocity at the frame instead of at its force's time, ending on its model's word and held
+// until the next command, it did: -2.6 mm/s, and 0.66 um of error after the run-up), and the
+// new run-up must start where the stage is, so that it tracks as the first one did.
+TEST(ServoLoop, AStallIsBrakedToRestAndTheRunUpStartsWhereTheStageIs) {
+  Stall stall;
+  stall.late_end_of_brake = true;
+  const StallRun r = run_stall(stall);
+  ASSERT_GT(r.resumed_at, 0.0);
+  EXPECT_EQ(r.faults, 0U);
+  EXPECT_EQ(r.resumed, 1U);
+  EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
+  EXPECT_LT(r.worst_after_run_up_um, 2.0 * r.worst_before_um + 0.01);
+}
+
+// At 5 mm/s the brake stops the stage in 2.5 ms; the loop thread misses the three brake ticks
+// after the first. That brake's force ends where the stage stops (held to the next tick, 4 ms
+// at 2 m/s², it drove the stage back at 3 mm/s).
+TEST(ServoLoop, ABrakeWhoseNextCommandIsLateEndsAtRest) {
+  Stall stall;
+  stall.velocity_um_s = 5000.0;
+  stall.periods = 10;
+  stall.ticks_missed_from = 4;
+  stall.ticks_missed_to = 6;
+  const StallRun r = run_stall(stall);
+  EXPECT_EQ(r.faults, 0U);
+  EXPECT_EQ(r.resumed, 1U);
+  EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
+}
+
+// Frames that come after their period was skipped (the real-time loop skips a period on time
+// when its frame is late): measure() gives the encoder their positions, so that a run of them is
+// not a run of frames lost; skipped without them, the same run is that fault.
+TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
+  for (const bool measured : {true, false}) {
+    const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+    auto loop = ServoLoop::create(c).value();
+    auto stage = sim::XyStage::create(c.stage).value();
+    auto render = sim::CameraSimulator::create(c.scene).value();
+    Image image(c.scene.camera.width_px, c.scene.camera.height_px);
+    const double T = 1.0 / c.scene.camera.fps;
+    testing::DelayedLoop plant(stage, T, loop.sample_to_force_delay_s());
+    const int late_from = 200, late_to = late_from + 2 * c.max_skipped_frames;
+    double worst = 0.0;
+    for (int k = 0; k < 300; ++k) {
+      const double t = k * T;
+      render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
+                    image.view());
+      if (k >= late_from && k < late_to) {
+        loop.skip(t);
+        if (measured) loop.measure(image.view(), t);
+      } else {
+        loop.step(image.view(), t);
+      }
+      if (k > late_from) {
+        worst = std::max(
+            worst, norm(loop.frame_encoder().encoder().output().position_um - stage.position_um()));
+      }
+      plant.advance(loop.output().force_n);
+    }
+    if (measured) {
+      EXPECT_EQ(loop.faults(), 0U) << loop.first_fault();
+      EXPECT_LT(worst, 0.05);  // the encoder measured them: its error stays the noise's
+    } else {
+      EXPECT_EQ(loop.faults(), 1U);
+      EXPECT_STREQ(loop.first_fault(), "frames-lost");
+    }
+  }
 }
 
 TEST(ClosedLoop, StopAndGoSettlesEachStep) {

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cmath>
 #include <vector>
 
@@ -274,6 +276,29 @@ TEST(VisualEncoder, ARetimedCommandActsFromItsNewTimeAndThePreviousOneUntilThen)
   // Retimed before the command it follows: that one never acted.
   enc->retime_acceleration(0.0011);
   EXPECT_NEAR(enc->predict_um(0.004).x, 5.0 + 5000.0 * 0.003 + 0.5 * a2 * 0.0029 * 0.0029, 1e-9);
+}
+
+// A brake that ends where it stops the stage (set_acceleration's for_s): the prediction has the
+// stage at rest after it, however long until the next command, and keeps that end when the
+// command is retimed.
+TEST(VisualEncoder, ACommandedAccelerationActsForItsDurationOnly) {
+  const Lattice lattice;
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  enc->set_acceleration({0.0, 0.0}, 0.0);
+  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);  // 5000 µm/s
+  const double inf = std::numeric_limits<double>::infinity();
+  enc->set_acceleration({-2e6, 1e6}, 0.0015, {0.0025, inf});  // x: to rest in 2.5 ms
+  // x: 5 µm/ms for 0.5 ms, then 2.5 ms of braking to rest, then rest; y: 1 m/s² on.
+  const double x_end = 5.0 + 2.5 + 0.5 * 5000.0 * 0.0025;
+  EXPECT_NEAR(enc->predict_um(0.010).x, x_end, 1e-9);
+  EXPECT_NEAR(enc->predict_velocity_um_s(0.010).x, 0.0, 1e-6);
+  EXPECT_NEAR(enc->predict_velocity_um_s(0.010).y, 1e6 * 0.0085, 1e-6);
+  EXPECT_NEAR(enc->predict_velocity_um_s(0.002).x, 5000.0 - 2e6 * 0.0005, 1e-6);
+  enc->retime_acceleration(0.0020);  // out 0.5 ms later: its 2.5 ms from then
+  EXPECT_NEAR(enc->predict_um(0.010).x, x_end + 2.5, 1e-9);
+  EXPECT_NEAR(enc->predict_velocity_um_s(0.010).x, 0.0, 1e-6);
 }
 
 // Frames a stalled camera spread out (consecutive ids, 9 ms apart) are not frames 9 ms long: the

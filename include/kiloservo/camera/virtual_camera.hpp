@@ -14,10 +14,10 @@
 // time — so it can run SCHED_FIFO (fifo_priority) without exhausting the kernel's real-time
 // budget. The margin is what a late wake-up may cost before the frame misses its slot and the
 // next one with it: 0.6 ms made 993–995 fps in three 10 s runs of `kiloservo run` on a shared
-// 2-core machine where 0.4 ms made 964–985. A frame's exposure time is that moment on the slots' grid, as a camera's timer gives
-// it: a thread woken late renders the stage as it was then (with the time of the wake-up, the
-// host's wake-up jitter became exposure-time jitter, and the tracking error of `kiloservo run`
-// grew from the simulation's ~0.008 µm RMS to ~0.03 µm).
+// 2-core machine where 0.4 ms made 964–985. A frame's exposure time is that moment on the slots'
+// grid, as a camera's timer gives it: a thread woken late renders the stage as it was then (with
+// the time of the wake-up, the host's wake-up jitter became exposure-time jitter, and the tracking
+// error of `kiloservo run` grew from the simulation's ~0.008 µm RMS to ~0.03 µm).
 //
 // Threads: the fake camera's own thread renders (the renderer takes ~0.2 ms per frame) and sends
 // the packets; command()/state() take a mutex held for the integration only. The truth of the
@@ -35,6 +35,7 @@
 
 #include <array>
 #include <atomic>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -114,9 +115,13 @@ class LiveStage {
   ~LiveStage();
   // At rest at the origin, its clock starting at `t_s` (host steady clock).
   void reset(double t_s) noexcept;
-  // `force_n` from `t_s` on (host steady clock; a time already past: from now). Commands take
-  // effect in the order given; a later one never acts before an earlier one.
-  void command(Vec2 force_n, double t_s) noexcept;
+  // `force_n` from `t_s` on (host steady clock; a time already past: from now), each axis's for
+  // `for_s` at most (then none: a brake that ends where it stops the stage, whenever the next
+  // command comes). Commands take effect in the order given; a later one never acts before an
+  // earlier one.
+  void command(Vec2 force_n, double t_s,
+               Vec2 for_s = {std::numeric_limits<double>::infinity(),
+                             std::numeric_limits<double>::infinity()}) noexcept;
   // Integrates up to `t_s`; the state then.
   void state(double t_s, Vec2& position_um, Vec2& velocity_um_s, Vec2& acceleration_um_s2) noexcept;
 
@@ -127,11 +132,14 @@ class LiveStage {
   struct Pending {
     Vec2 force_n;
     double t_s = 0.0;
+    Vec2 for_s;
   };
+  void take(const Pending& command) noexcept;
   static constexpr std::size_t kPending = 8;
   std::unique_ptr<Plant> plant_;
   std::mutex mutex_;
   Vec2 force_n_;
+  Vec2 until_s_;  // per axis, when the force in effect ends
   double t_s_ = 0.0;
   std::array<Pending, kPending> pending_{};  // commands not yet acting, in time order
   std::size_t n_pending_ = 0;

@@ -43,6 +43,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -125,6 +126,11 @@ struct ServoOutput {
   Vec2 measured_um;   // the encoder's position (predicted on a skipped frame)
   Vec2 reference_um;  // the reference at the frame's time (the measurement when not servoing)
   Vec2 force_n;       // the command for the motors
+  // Per axis, how long the force acts (then none): a brake's time to stop the stage, which the
+  // drive ends it at; infinite: until the next command. (The simulated loop's commands come
+  // every period, and a brake lasts a period at least: there it changes nothing.)
+  Vec2 force_for_s{std::numeric_limits<double>::infinity(),
+                   std::numeric_limits<double>::infinity()};
   double detect_us = 0.0;
   const char* status = "ok";  // "ok", "skipped", the fault, or "stopped"
   bool position_ok = false;   // the encoder measured the position this frame
@@ -142,6 +148,10 @@ class ServoLoop {
   ServoStatus step(ConstGrayView image, double t_s) noexcept;
   // A frame that did not arrive whole: no measurement, the position predicted.
   ServoStatus skip(double t_s) noexcept;
+  // A whole frame for a period already skip()ped (it came after its force's time): the encoder
+  // takes its measurement, the controllers do not run for it again. Ignored while holding or
+  // stopping, and for a time after the last step/skip/hold.
+  ServoStatus measure(ConstGrayView image, double t_s) noexcept;
   // A controlled stop from now on (camera gone, operator): counts as a fault with `reason`.
   void stop(const char* reason, double t_s) noexcept;
   // No frame (the camera stalled): brake now; step() re-acquires and resumes (see above).
@@ -171,6 +181,8 @@ class ServoLoop {
   void servo(Vec2 meas, double t_s, bool measured, const char*& fault) noexcept;
   void finish(const char* fault, double t_s) noexcept;
   void resume() noexcept;
+  // The fault an encoder status is (coasting up to three frames on too few features), or null.
+  const char* encoder_fault(encoder::EncoderStatus status) noexcept;
   double brake_dt(double t_s) noexcept;
 
   ClosedLoopConfig config_;

@@ -11,6 +11,8 @@
 // Real-time contract: create() validates and allocates; step() is noexcept and allocates nothing.
 #pragma once
 
+#include <limits>
+
 #include "kiloservo/calib/telecentric_camera.hpp"
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/core/image.hpp"
@@ -39,8 +41,10 @@ class FrameEncoder {
   }
 
   // The commanded acceleration from `from_t_s` on (VisualEncoder::set_acceleration).
-  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept {
-    encoder_.set_acceleration(acceleration_um_s2, from_t_s);
+  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s,
+                        Vec2 for_s = {std::numeric_limits<double>::infinity(),
+                                      std::numeric_limits<double>::infinity()}) noexcept {
+    encoder_.set_acceleration(acceleration_um_s2, from_t_s, for_s);
   }
   void retime_acceleration(double from_t_s) noexcept { encoder_.retime_acceleration(from_t_s); }
 

@@ -55,6 +55,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -124,8 +125,11 @@ class VisualEncoder {
   [[nodiscard]] bool referenced() const noexcept { return referenced_; }
   [[nodiscard]] bool faulted() const noexcept { return latched_; }
   // The acceleration commanded from `from_t_s` on (µm/s², the loop's force through the plant
-  // model), until the next call; see "The commanded motion" above. Allocation-free.
-  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s) noexcept;
+  // model), until the next call or, per axis, for `for_s` (a brake that ends where it stops the
+  // stage); see "The commanded motion" above. Allocation-free.
+  void set_acceleration(Vec2 acceleration_um_s2, double from_t_s,
+                        Vec2 for_s = {std::numeric_limits<double>::infinity(),
+                                      std::numeric_limits<double>::infinity()}) noexcept;
   // The last acceleration set acts from `from_t_s` instead: its command went out then (late,
   // after a stall), and what was commanded before it acted until then.
   void retime_acceleration(double from_t_s) noexcept;
@@ -183,6 +187,7 @@ class VisualEncoder {
   struct Segment {
     double t_s = 0.0;
     Vec2 a_um_s2;
+    Vec2 for_s;  // per axis, how long it acts (then none)
   };
   static constexpr std::size_t kSegments = 32;
   bool model_ = false;

@@ -86,7 +86,7 @@ struct RuntimeResult {
   std::uint64_t frames_incomplete = 0;
   std::uint64_t frames_missed = 0;    // ids that never arrived
   std::uint64_t periods_skipped = 0;  // no frame by its force's time: skipped then (see .cpp)
-  std::uint64_t frames_too_late = 0;  // came after their period was skipped: not used
+  std::uint64_t frames_too_late = 0;  // came after their period was skipped: measured only
   std::uint64_t deadline_misses = 0;
   std::uint64_t log_dropped = 0;
   std::uint64_t camera_stalls = 0;   // watchdog expiries: the brake commanded
