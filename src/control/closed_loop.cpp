@@ -265,11 +265,15 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
   }
   last_t_s_ = t;
   // The motion this force commands from when it acts on: the encoder's prediction includes it.
-  // Never before the previous command (a frame handled late, after a stall's brake commands, is
-  // commanded now, not at its own time).
+  // Never before the previous command, and just after it rather than in its place (a frame
+  // handled late, after a stall's brake commands, is commanded now, not at its own time: the
+  // previous command acted until then; replacing it from its own start, the prediction lost that
+  // brake's motion, 8 µm over 4 ms, and the next frame's was implausible).
   const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
   if (finite(v) && finite(out_.force_n)) {
-    command_from_s_ = std::max(command_from_s_, t + delay_s_);
+    command_from_s_ =
+        std::max(std::nextafter(command_from_s_, std::numeric_limits<double>::infinity()),
+                 t + delay_s_);
     command_t_s_ = t;
     encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
                                 model_acceleration(out_.force_n.y, v.y, my_)},

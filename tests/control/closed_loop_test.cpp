@@ -260,6 +260,43 @@ TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
   }
 }
 
+// A frame handled after a brake tick of the hold, though its exposure came before it (the loop
+// thread held up): its command acts from when it is sent, and the tick's brake acted until then;
+// the encoder's prediction must keep that brake's motion (replaced from its start, it lost it,
+// and the next frame's measurement was implausible).
+TEST(ServoLoop, ACommandSentAfterABrakeTickLeavesThatBrakeInThePrediction) {
+  const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+  auto loop = ServoLoop::create(c).value();
+  auto stage = sim::XyStage::create(c.stage).value();
+  auto render = sim::CameraSimulator::create(c.scene).value();
+  Image image(c.scene.camera.width_px, c.scene.camera.height_px);
+  const double T = 1.0 / c.scene.camera.fps;
+  testing::DelayedLoop plant(stage, T, loop.sample_to_force_delay_s());
+  int k = 0;
+  for (; k < 300; ++k) {
+    render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
+                  image.view());
+    loop.step(image.view(), k * T);
+    plant.advance(loop.output().force_n);
+  }
+  // Frame k's image (exposure k·T); the camera then stalls. The watchdog's brake at (k + 2.5)·T,
+  // at once; frame k handled only at (k + 4.5)·T.
+  render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
+                image.view());
+  const double tick = (k + 2.5) * T, handled = (k + 4.5) * T;
+  loop.hold(tick);
+  loop.applied(tick);
+  const double brake = loop.output().force_n.x;
+  ASSERT_LT(brake, -1.0);
+  loop.step(image.view(), k * T);
+  loop.applied(handled);
+  const auto& encoder = loop.frame_encoder().encoder();
+  const double v_frame = encoder.output().velocity_um_s.x;
+  // The tick's brake (model: force over mass, friction aside) from the tick to the handling.
+  const double dv = brake / c.stage.x.mass_kg * 1e6 * (handled - tick);
+  EXPECT_LT(encoder.predict_velocity_um_s(handled).x, v_frame + 0.8 * dv);
+}
+
 TEST(ClosedLoop, StopAndGoSettlesEachStep) {
   const auto r = run_closed_loop(short_run(LoopMode::kStopAndGo, 0.4)).value();
   EXPECT_EQ(r.faults, 0U) << r.first_fault;
