@@ -24,37 +24,47 @@ double percentile(std::vector<double> v, double p) {
 
 bool finite(Vec2 v) { return std::isfinite(v.x) && std::isfinite(v.y); }
 
-// The controlled stop: brake the last known velocity open loop, then no force. The model steps
-// by dt_s; the force is sized for the period it will act (dt_s, or at least `period_s` when dt_s
-// is 0: a frame handled late, whose command still acts a period, must not take a noise-sized
-// velocity for one to stop within no time). `for_s`: how long each axis's force acts, the time
-// it takes to stop that axis (infinite where it does not brake): the drive ends it there, so
-// that a next command that comes late, or not at all, does not drive the stage back.
-Vec2 stop_force(Vec2& velocity_um_s, const FeedForwardModel& mx, const FeedForwardModel& my,
-                double decel_m_s2, double dt_s, double period_s, Vec2& for_s) noexcept {
-  Vec2 f;
+// The brake's open-loop model (the controlled stop, the hold): the velocity when its last
+// command began to act goes on under that command's deceleration for as long as the command acted
+// (`elapsed`, and no longer than its for_s: it ends at rest); the next force is sized to stop
+// within a period at most stop_decel, and ends where it stops the stage (for_s), so that a next
+// command that comes late, or not at all, does not drive the stage back. (Stepping the model a
+// period a command instead, a tick that came late found the stage stopped where the model had it
+// moving, and braked it backwards.)
+Vec2 stop_force(ServoLoop::Brake& brake, const FeedForwardModel& mx, const FeedForwardModel& my,
+                double decel_m_s2, double elapsed_s, double period_s, Vec2& for_s) noexcept {
   constexpr double kForever = std::numeric_limits<double>::infinity();
+  Vec2 f;
   for_s = {kForever, kForever};
-  double* v[2] = {&velocity_um_s.x, &velocity_um_s.y};
+  double* v[2] = {&brake.velocity_um_s.x, &brake.velocity_um_s.y};
+  double* acc[2] = {&brake.acceleration_um_s2.x, &brake.acceleration_um_s2.y};
+  double* lasts[2] = {&brake.for_s.x, &brake.for_s.y};
   double* out[2] = {&f.x, &f.y};
-  double* lasts[2] = {&for_s.x, &for_s.y};
+  double* out_for[2] = {&for_s.x, &for_s.y};
   const FeedForwardModel* m[2] = {&mx, &my};
   for (int i = 0; i < 2; ++i) {
+    const double before = *v[i];
+    *v[i] = before + *acc[i] * std::min(std::max(elapsed_s, 0.0), *lasts[i]);
+    if (*v[i] * before < 0.0) *v[i] = 0.0;
+    *acc[i] = 0.0;
+    *lasts[i] = kForever;
     const double vel = *v[i] * 1e-6;
     if (std::abs(vel) < 1e-6) {
       *v[i] = 0.0;
       continue;
     }
-    const double acts_s = dt_s > 0.0 ? dt_s : period_s;
-    const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / acts_s), vel);
+    const double a = -std::copysign(std::min(decel_m_s2, std::abs(vel) / period_s), vel);
     // Friction already brakes: the motor adds only what the deceleration needs beyond it.
     const double friction = m[i]->viscous_n_s_per_m * vel + m[i]->coulomb_n * std::tanh(vel / 5e-5);
     double force = m[i]->mass_kg * a + friction;
-    if (force * vel > 0.0) force = 0.0;  // never push along the motion
+    if (force * vel > 0.0) force = 0.0;                         // never push along the motion
+    const double a_model = (force - friction) / m[i]->mass_kg;  // m/s², against the motion
     *out[i] = force;
-    *lasts[i] = std::abs(vel / a);
-    *v[i] = (vel + (force - friction) / m[i]->mass_kg * dt_s) * 1e6;
-    if (*v[i] * vel < 0.0) *v[i] = 0.0;
+    if (a_model * vel < 0.0) {
+      *acc[i] = a_model * 1e6;
+      *lasts[i] = std::abs(vel / a_model);
+      if (force != 0.0) *out_for[i] = *lasts[i];
+    }
   }
   return f;
 }
@@ -143,7 +153,7 @@ void ServoLoop::reset() noexcept {
   started_ = false;
   stop_active_ = false;
   holding_ = false;
-  stop_velocity_um_s_ = hold_velocity_um_s_ = {};
+  stop_brake_ = hold_brake_ = {};
   command_from_s_ = -std::numeric_limits<double>::infinity();
   command_t_s_ = -std::numeric_limits<double>::infinity();
   brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
@@ -244,14 +254,17 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
   if (!finite(out_.force_n)) fault = "non-finite";
 }
 
-void ServoLoop::finish(const char* fault, double t) noexcept {
+void ServoLoop::finish(const char* fault, double t, double acts_s) noexcept {
   if (fault != nullptr && !stop_active_) {
     stop_active_ = true;
     // Braking already (a hold): the brake goes on from where it is, not from the old velocity.
-    const Vec2 v = holding_ ? hold_velocity_um_s_ : last_velocity_um_s_;
-    if (!holding_) brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
+    if (holding_) {
+      stop_brake_ = hold_brake_;
+    } else {
+      brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
+      stop_brake_ = {finite(last_velocity_um_s_) ? last_velocity_um_s_ : Vec2{}, {}, {}};
+    }
     holding_ = false;
-    stop_velocity_um_s_ = finite(v) ? v : Vec2{};
     ++faults_;
     if (first_fault_ == nullptr) {
       first_fault_ = fault;
@@ -259,8 +272,8 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
     }
   }
   if (stop_active_) {
-    out_.force_n = stop_force(stop_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                              brake_dt(t), period_s_, out_.force_for_s);
+    out_.force_n = stop_force(stop_brake_, mx_, my_, config_.control.stop_decel_m_s2,
+                              brake_elapsed(acts_s), period_s_, out_.force_for_s);
     out_.status = fault != nullptr ? fault : "stopped";
   }
   last_t_s_ = t;
@@ -271,9 +284,8 @@ void ServoLoop::finish(const char* fault, double t) noexcept {
   // brake's motion, 8 µm over 4 ms, and the next frame's was implausible).
   const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
   if (finite(v) && finite(out_.force_n)) {
-    command_from_s_ =
-        std::max(std::nextafter(command_from_s_, std::numeric_limits<double>::infinity()),
-                 t + delay_s_);
+    command_from_s_ = std::max(
+        std::nextafter(command_from_s_, std::numeric_limits<double>::infinity()), t + delay_s_);
     command_t_s_ = t;
     encoder_->set_acceleration({model_acceleration(out_.force_n.x, v.x, mx_),
                                 model_acceleration(out_.force_n.y, v.y, my_)},
@@ -287,13 +299,13 @@ void ServoLoop::applied(double t_s) noexcept {
   encoder_->retime_acceleration(t_s);
 }
 
-// The brake's open-loop model steps by the time since its last command (frames handled in a
-// burst after a stall are not periods of braking; one handled late, with an earlier time, none).
-double ServoLoop::brake_dt(double t) noexcept {
-  double dt = period_s_;
-  if (std::isfinite(brake_t_s_)) dt = std::clamp(t - brake_t_s_, 0.0, 2.0 * period_s_);
-  brake_t_s_ = std::isfinite(brake_t_s_) ? std::max(brake_t_s_, t) : t;
-  return dt;
+// The time the brake's last command acted before the one acting from `acts_s` (frames handled in
+// a burst after a stall are not periods of braking; one handled late, with an earlier time, none).
+double ServoLoop::brake_elapsed(double acts_s) noexcept {
+  double elapsed = 0.0;
+  if (std::isfinite(brake_t_s_)) elapsed = std::max(acts_s - brake_t_s_, 0.0);
+  brake_t_s_ = std::isfinite(brake_t_s_) ? std::max(brake_t_s_, acts_s) : acts_s;
+  return elapsed;
 }
 
 void ServoLoop::resume() noexcept {
@@ -313,32 +325,27 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   out_.servoed = false;
   out_.position_ok = false;
   if (stop_active_) {
-    finish(nullptr, t);
+    finish(nullptr, t, t);
     return ServoStatus::kStopping;
   }
   if (!holding_) {
+    // From the encoder's prediction at the silence's start, then the brake's own model: the
+    // prediction without measurements is only as good as its model of the commands.
     holding_ = true;
     brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
     ++holds_;
-    hold_velocity_um_s_ = {};
+    const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
+    hold_brake_ = {finite(v) ? v : Vec2{}, {}, {}};
   }
-  // The velocity from the encoder's prediction: its last measurement and the forces commanded
-  // since, each for as long as it acted (the brake's own model steps a period a command, and a
-  // command that comes late finds the stage stopped where the model has it moving).
-  if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(t); finite(v)) {
-    hold_velocity_um_s_ = v;
-  }
-  if (std::abs(hold_velocity_um_s_.x) < mx_.stick_velocity_um_s) hold_velocity_um_s_.x = 0.0;
-  if (std::abs(hold_velocity_um_s_.y) < my_.stick_velocity_um_s) hold_velocity_um_s_.y = 0.0;
   const Vec2 predicted = encoder_->encoder().predict_um(t);
   out_.measured_um = out_.reference_um = predicted;
   const char* fault = finite(predicted) ? nullptr : "non-finite";
   if (fault == nullptr) {
-    out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                              brake_dt(t), period_s_, out_.force_for_s);
+    out_.force_n = stop_force(hold_brake_, mx_, my_, config_.control.stop_decel_m_s2,
+                              brake_elapsed(t), period_s_, out_.force_for_s);
     out_.status = "hold";
   }
-  finish(fault, t);
+  finish(fault, t, t);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
@@ -368,22 +375,28 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
     // model's word, the brake overshot rest by a delay's braking, or by a period's when a
     // command went out late, and the run-up began from a stage moving at ~1.5 mm/s.)
     if (enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
-      const Vec2 v = encoder_->encoder().predict_velocity_um_s(t + delay_s_);
-      if (finite(v)) hold_velocity_um_s_ = v;
+      if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(t + delay_s_); finite(v)) {
+        hold_brake_ = {v, {}, {}};  // measured: the model starts again from here
+        brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
+        const auto rest = [](double& vel, double band) {
+          if (std::abs(vel) < band) vel = 0.0;
+        };
+        rest(hold_brake_.velocity_um_s.x, mx_.stick_velocity_um_s);
+        rest(hold_brake_.velocity_um_s.y, my_.stick_velocity_um_s);
+      }
     }
-    if (std::abs(hold_velocity_um_s_.x) < mx_.stick_velocity_um_s) hold_velocity_um_s_.x = 0.0;
-    if (std::abs(hold_velocity_um_s_.y) < my_.stick_velocity_um_s) hold_velocity_um_s_.y = 0.0;
-    if (hold_velocity_um_s_.x != 0.0 || hold_velocity_um_s_.y != 0.0) {
-      out_.force_n = stop_force(hold_velocity_um_s_, mx_, my_, config_.control.stop_decel_m_s2,
-                                brake_dt(t), period_s_, out_.force_for_s);
+    const Vec2 v = hold_brake_.velocity_um_s;
+    if (v.x != 0.0 || v.y != 0.0) {
+      out_.force_n = stop_force(hold_brake_, mx_, my_, config_.control.stop_decel_m_s2,
+                                brake_elapsed(t + delay_s_), period_s_, out_.force_for_s);
       out_.status = "hold";
-      finish(nullptr, t);
+      finish(nullptr, t, t + delay_s_);
       return ServoStatus::kServoing;
     }
     resume();
   }
   if (!stop_active_ && fault == nullptr) servo(eo.position_um, t, true, fault);
-  finish(fault, t);
+  finish(fault, t, t + delay_s_);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
@@ -430,13 +443,13 @@ ServoStatus ServoLoop::skip(double t) noexcept {
   if (!finite(predicted)) fault = "non-finite";
   last_meas_um_ = predicted;
   if (!stop_active_ && fault == nullptr) servo(predicted, t, false, fault);
-  finish(fault, t);
+  finish(fault, t, t + delay_s_);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
 void ServoLoop::stop(const char* reason, double t) noexcept {
   out_.servoed = false;
-  finish(reason, t);
+  finish(reason, t, t);
 }
 
 Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,

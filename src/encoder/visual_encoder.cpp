@@ -107,8 +107,9 @@ void VisualEncoder::set_acceleration(Vec2 a, double from_t_s, Vec2 for_s) noexce
   // A later command replaces what was commanded from its time on.
   while (n_segments_ > 0 && segments_[n_segments_ - 1].t_s >= from_t_s) --n_segments_;
   if (n_segments_ == kSegments) {
-    // A gap this long (32 commands without a measurement) is beyond the guard anyway: the
-    // oldest two merge, the later one's acceleration from the earlier start (a bounded error).
+    // A gap this long (32 commands without a measurement, 32 ms at 1 kHz) is beyond the guard
+    // anyway (prediction_uncertain): the oldest is dropped, and its motion with it. Nothing
+    // steers by the prediction meanwhile (a hold's brake keeps its own model).
     for (std::size_t i = 1; i < n_segments_; ++i) segments_[i - 1] = segments_[i];
     --n_segments_;
   }

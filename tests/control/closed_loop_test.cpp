@@ -102,6 +102,7 @@ struct StallRun {
   double resumed_at = -1.0;
   double lowest_velocity_um_s = std::numeric_limits<double>::infinity();  // from the stall on
   double worst_before_um = 0.0, worst_after_run_up_um = 0.0;              // |reference − true|
+  double worst_measured_um = 0.0;  // |measured − true| of the positions the encoder gave as good
   std::uint64_t faults = 0, resumed = 0;
 };
 
@@ -175,12 +176,20 @@ StallRun run_stall(const Stall& stall) {
     send(t + delay + (end_of_brake ? 8e-4 : 0.0));
     const double e = std::abs(loop.output().reference_um.x - stage.position_um().x);
     if (t > c.skip_s && t < stall_from) out.worst_before_um = std::max(out.worst_before_um, e);
+    if (loop.output().position_ok) {
+      out.worst_measured_um =
+          std::max(out.worst_measured_um,
+                   norm(loop.frame_encoder().encoder().output().position_um - stage.position_um()));
+    }
     if (out.resumed_at > 0.0 && t > out.resumed_at + c.skip_s) {
       out.worst_after_run_up_um = std::max(out.worst_after_run_up_um, e);
     }
   }
   out.faults = loop.faults();
   out.resumed = loop.resumed();
+  if (loop.first_fault() != nullptr) {
+    std::printf("fault: %s at %.4f s\n", loop.first_fault(), loop.first_fault_t_s());
+  }
   std::printf(
       "resumed at %.3f s (faults %llu); lowest velocity from the stall on %.1f um/s; worst "
       "tracking error %.4f um before it, %.4f um after the new run-up\n",
@@ -223,6 +232,17 @@ TEST(ServoLoop, ABrakeWhoseNextCommandIsLateEndsAtRest) {
 // Frames that come after their period was skipped (the real-time loop skips a period on time
 // when its frame is late): measure() gives the encoder their positions, so that a run of them is
 // not a run of frames lost; skipped without them, the same run is that fault.
+// A hold of 60 periods without a frame, at 20 mm/s: the brake stops the stage in ~10 ms and then
+// commands nothing; it must not start again (it did when it took the encoder's prediction each
+// tick: more commands than the prediction keeps, and the motion of the first ones went missing).
+TEST(ServoLoop, ALongHoldStaysAtRest) {
+  Stall stall;
+  stall.periods = 60;
+  const StallRun r = run_stall(stall);
+  EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
+  EXPECT_LT(r.worst_measured_um, 1.0);  // re-acquired or stopped: never a slip
+}
+
 TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
   for (const bool measured : {true, false}) {
     const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);

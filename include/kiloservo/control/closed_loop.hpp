@@ -140,6 +140,15 @@ struct ServoOutput {
 
 class ServoLoop {
  public:
+  // The brake's open-loop model (the controlled stop, the hold): the velocity when its last
+  // command began to act, that command's acceleration through the plant model, and how long it
+  // acts (to rest).
+  struct Brake {
+    Vec2 velocity_um_s;
+    Vec2 acceleration_um_s2;
+    Vec2 for_s;
+  };
+
   static Expected<ServoLoop> create(const ClosedLoopConfig& config);
 
   // The stage starts at rest at the encoder's origin.
@@ -179,11 +188,13 @@ class ServoLoop {
  private:
   ServoLoop() = default;
   void servo(Vec2 meas, double t_s, bool measured, const char*& fault) noexcept;
-  void finish(const char* fault, double t_s) noexcept;
+  // `acts_s`: when this command's force acts (the frame's time + the sample-to-force delay; a
+  // hold's or stop's: at once).
+  void finish(const char* fault, double t_s, double acts_s) noexcept;
   void resume() noexcept;
   // The fault an encoder status is (coasting up to three frames on too few features), or null.
   const char* encoder_fault(encoder::EncoderStatus status) noexcept;
-  double brake_dt(double t_s) noexcept;
+  double brake_elapsed(double acts_s) noexcept;
 
   ClosedLoopConfig config_;
   std::optional<calib::TelecentricCamera> camera_;
@@ -200,11 +211,11 @@ class ServoLoop {
   Vec2 last_meas_um_, last_velocity_um_s_;
   int coast_frames_ = 0, skipped_in_row_ = 0;
   bool started_ = false, stop_active_ = false, holding_ = false;
-  Vec2 stop_velocity_um_s_, hold_velocity_um_s_;
+  Brake stop_brake_, hold_brake_;
   std::uint64_t holds_ = 0, resumed_ = 0;
   double command_from_s_ = 0.0;  // when the last force command acts from
   double command_t_s_ = -1.0;    // the step that gave it (applied() moves only that one)
-  double brake_t_s_ = 0.0;       // the brake's last command (NaN: none yet)
+  double brake_t_s_ = 0.0;       // when the brake's last command acts from (NaN: none yet)
   std::uint64_t faults_ = 0, steps_seen_ = 0;
   const char* first_fault_ = nullptr;
   double first_fault_t_s_ = 0.0;
