@@ -144,6 +144,20 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   auto push = [&](const LogRecord& r) {
     if (!ring.push(r)) ++dropped;
   };
+  // A command without a frame (a period skipped on time, a brake tick): no truth, no latency.
+  auto log_frameless = [&](double t, const control::ServoOutput& so) {
+    LogRecord r;
+    r.rec.t_s = t;
+    r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
+    r.rec.measured_um = so.measured_um;
+    r.rec.reference_um = so.servoed ? so.reference_um : so.measured_um;
+    r.rec.force_n = so.force_n;
+    r.rec.loop_us = nan;
+    r.rec.status = so.status;
+    r.arrival_us = r.exposure_us = nan;
+    r.frame = false;
+    push(r);
+  };
 
   double next_tick = 0.0;    // while braking without frames: the next brake command
   double stall_from = -1.0;  // the arrival before a silence (negative: none)
@@ -207,17 +221,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
         send(so, t0 + ts + servo->sample_to_force_delay_s());
         ++res.periods_skipped;
         skipped_on_time = true;
-        LogRecord r;
-        r.rec.t_s = ts;
-        r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
-        r.rec.measured_um = so.measured_um;
-        r.rec.reference_um = so.servoed ? so.reference_um : so.measured_um;
-        r.rec.force_n = so.force_n;
-        r.rec.loop_us = nan;
-        r.rec.status = so.status;
-        r.arrival_us = r.exposure_us = nan;
-        r.frame = false;
-        push(r);
+        log_frameless(ts, so);
         last_t = ts;
         continue;
       }
@@ -236,17 +240,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       send(so, -std::numeric_limits<double>::infinity());  // the brake acts at once
       ++res.hold_ticks;
       next_tick = got + T;
-      LogRecord r;
-      r.rec.t_s = t;
-      r.rec.true_um = r.rec.velocity_um_s = r.rec.acceleration_um_s2 = {nan, nan};
-      r.rec.measured_um = so.measured_um;
-      r.rec.reference_um = so.measured_um;
-      r.rec.force_n = so.force_n;
-      r.rec.loop_us = nan;
-      r.rec.status = so.status;
-      r.arrival_us = r.exposure_us = nan;
-      r.frame = false;
-      push(r);
+      log_frameless(t, so);
       last_t = t;
       skipped_on_time = false;
       if (servo->stopping()) {

@@ -25,6 +25,27 @@ ClosedLoopConfig short_run(LoopMode mode, double duration_s) {
   return c;
 }
 
+// A ServoLoop driven by hand: the plant, the camera simulator and a frame rendered from the
+// plant's state.
+struct LoopRig {
+  explicit LoopRig(const ClosedLoopConfig& c)
+      : loop(ServoLoop::create(c).value()),
+        stage(sim::XyStage::create(c.stage).value()),
+        render(sim::CameraSimulator::create(c.scene).value()),
+        image(c.scene.camera.width_px, c.scene.camera.height_px),
+        T(1.0 / c.scene.camera.fps) {}
+  ConstGrayView frame(int k) {
+    render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
+                  image.view());
+    return image.view();
+  }
+  ServoLoop loop;
+  sim::XyStage stage;
+  sim::CameraSimulator render;
+  Image image;
+  double T;
+};
+
 TEST(ClosedLoop, ReplaysBitIdenticallyWithTheSameSeeds) {
   ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 0.2);
   c.stage.force_noise_n = 0.01;
@@ -109,11 +130,10 @@ struct StallRun {
 StallRun run_stall(const Stall& stall) {
   ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
   c.velocity_um_s = stall.velocity_um_s;
-  auto loop = ServoLoop::create(c).value();
-  auto stage = sim::XyStage::create(c.stage).value();
-  auto render = sim::CameraSimulator::create(c.scene).value();
-  Image image(c.scene.camera.width_px, c.scene.camera.height_px);
-  const double T = 1.0 / c.scene.camera.fps, delay = loop.sample_to_force_delay_s();
+  LoopRig rig(c);
+  ServoLoop& loop = rig.loop;
+  sim::XyStage& stage = rig.stage;
+  const double T = rig.T, delay = loop.sample_to_force_delay_s();
   // The drive: each force from its time on, in the order sent, each axis's for its duration.
   struct Command {
     double at;
@@ -149,7 +169,7 @@ StallRun run_stall(const Stall& stall) {
   StallRun out;
   const double stall_from = 0.3;
   std::optional<double> late;  // the frame whose force goes out late
-  std::uint64_t id = 0;
+  int id = 0;
   for (int k = 0; k < 700; ++k) {
     const double t = k * T;
     advance(t);
@@ -165,9 +185,9 @@ StallRun run_stall(const Stall& stall) {
       continue;
     }
     if (late && t < *late + 2.5 * T) continue;
-    render.render(stage.position_um(), stage.velocity_um_s(), id++, image.view());
+    const ConstGrayView image = rig.frame(id++);
     const bool holding = loop.holding();
-    loop.step(image.view(), t);
+    loop.step(image, t);
     if (holding && !loop.holding()) out.resumed_at = t;
     // The force that ends the brake (velocity below 2 mm/s): out 0.8 ms late.
     const bool end_of_brake =
@@ -246,23 +266,20 @@ TEST(ServoLoop, ALongHoldStaysAtRest) {
 TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
   for (const bool measured : {true, false}) {
     const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
-    auto loop = ServoLoop::create(c).value();
-    auto stage = sim::XyStage::create(c.stage).value();
-    auto render = sim::CameraSimulator::create(c.scene).value();
-    Image image(c.scene.camera.width_px, c.scene.camera.height_px);
-    const double T = 1.0 / c.scene.camera.fps;
-    testing::DelayedLoop plant(stage, T, loop.sample_to_force_delay_s());
+    LoopRig rig(c);
+    ServoLoop& loop = rig.loop;
+    const sim::XyStage& stage = rig.stage;
+    testing::DelayedLoop plant(rig.stage, rig.T, loop.sample_to_force_delay_s());
     const int late_from = 200, late_to = late_from + 2 * c.max_skipped_frames;
     double worst = 0.0;
     for (int k = 0; k < 300; ++k) {
-      const double t = k * T;
-      render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
-                    image.view());
+      const double t = k * rig.T;
+      const ConstGrayView image = rig.frame(k);
       if (k >= late_from && k < late_to) {
         loop.skip(t);
-        if (measured) loop.measure(image.view(), t);
+        if (measured) loop.measure(image, t);
       } else {
-        loop.step(image.view(), t);
+        loop.step(image, t);
       }
       if (k > late_from) {
         worst = std::max(
@@ -286,29 +303,24 @@ TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
 // and the next frame's measurement was implausible).
 TEST(ServoLoop, ACommandSentAfterABrakeTickLeavesThatBrakeInThePrediction) {
   const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
-  auto loop = ServoLoop::create(c).value();
-  auto stage = sim::XyStage::create(c.stage).value();
-  auto render = sim::CameraSimulator::create(c.scene).value();
-  Image image(c.scene.camera.width_px, c.scene.camera.height_px);
-  const double T = 1.0 / c.scene.camera.fps;
-  testing::DelayedLoop plant(stage, T, loop.sample_to_force_delay_s());
+  LoopRig rig(c);
+  ServoLoop& loop = rig.loop;
+  const double T = rig.T;
+  testing::DelayedLoop plant(rig.stage, T, loop.sample_to_force_delay_s());
   int k = 0;
   for (; k < 300; ++k) {
-    render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
-                  image.view());
-    loop.step(image.view(), k * T);
+    loop.step(rig.frame(k), k * T);
     plant.advance(loop.output().force_n);
   }
   // Frame k's image (exposure k·T); the camera then stalls. The watchdog's brake at (k + 2.5)·T,
   // at once; frame k handled only at (k + 4.5)·T.
-  render.render(stage.position_um(), stage.velocity_um_s(), static_cast<std::uint64_t>(k),
-                image.view());
+  const ConstGrayView image = rig.frame(k);
   const double tick = (k + 2.5) * T, handled = (k + 4.5) * T;
   loop.hold(tick);
   loop.applied(tick);
   const double brake = loop.output().force_n.x;
   ASSERT_LT(brake, -1.0);
-  loop.step(image.view(), k * T);
+  loop.step(image, k * T);
   loop.applied(handled);
   const auto& encoder = loop.frame_encoder().encoder();
   const double v_frame = encoder.output().velocity_um_s.x;
