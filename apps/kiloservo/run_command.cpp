@@ -150,7 +150,7 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
               num("frames_received_pct").c_str());
   std::printf("  %s %s + %s\n", label("frames incomplete + never arrived").c_str(),
               num("frames_incomplete").c_str(), num("frames_missed").c_str());
-  std::printf("  %s %s / %s\n", label("periods skipped on time / frames late").c_str(),
+  std::printf("  %s %s / %s\n", label("periods skipped / frames too late").c_str(),
               num("periods_skipped").c_str(), num("frames_too_late").c_str());
   std::printf("  %s %s fps\n", label("frame rate").c_str(), num("frame_rate_fps").c_str());
   std::printf("  %s %s / %s / %s\n", label("arrival → command µs p50/p99/max").c_str(),
