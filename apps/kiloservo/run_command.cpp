@@ -216,7 +216,7 @@ int run_loop_job(const RunJob& job) {
 
   std::unique_ptr<camera::VirtualCamera> virtual_camera;
   std::unique_ptr<camera::FrameSource> source;
-  camera::LiveStage* stage = nullptr;
+  sim::LiveStage* stage = nullptr;
   std::string camera_text;
   const auto& cam = config->scene.camera;
   camera::AravisConfig ac;

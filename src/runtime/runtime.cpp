@@ -49,7 +49,7 @@ bool at_rest(Vec2 f) { return f.x == 0.0 && f.y == 0.0; }
 }  // namespace
 
 Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSource& source,
-                                    camera::LiveStage* stage, const camera::TruthSource* truth,
+                                    sim::LiveStage* stage, const camera::TruthSource* truth,
                                     const std::atomic<bool>* interrupt) {
   Error errors;
   if (!(cfg.duration_s > 0.0) || cfg.duration_s > 86400.0) {

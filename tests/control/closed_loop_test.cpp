@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kiloservo/sim/camera_simulator.hpp"
+#include "kiloservo/sim/live_stage.hpp"
 #include "kiloservo/sim/xy_stage.hpp"
 #include "loop_fixture.hpp"
 
@@ -132,38 +133,16 @@ StallRun run_stall(const Stall& stall) {
   c.velocity_um_s = stall.velocity_um_s;
   LoopRig rig(c);
   ServoLoop& loop = rig.loop;
-  sim::XyStage& stage = rig.stage;
   const double T = rig.T, delay = loop.sample_to_force_delay_s();
-  // The drive: each force from its time on, in the order sent, each axis's for its duration.
-  struct Command {
-    double at;
-    Vec2 force, for_s;
-  };
-  double t_stage = 0.0, last_apply = 0.0;
-  Vec2 force{}, until{1e300, 1e300};
-  std::vector<Command> pending;
-  const auto run_to = [&](double to) {  // the force in effect, in pieces at the axes' ends
-    while (to > t_stage) {
-      const double end =
-          std::min({to, until.x > t_stage ? until.x : to, until.y > t_stage ? until.y : to});
-      stage.step({t_stage < until.x ? force.x : 0.0, t_stage < until.y ? force.y : 0.0},
-                 end - t_stage);
-      t_stage = end;
-    }
-  };
-  const auto advance = [&](double to) {
-    std::size_t k = 0;
-    for (; k < pending.size() && pending[k].at <= to; ++k) {
-      run_to(pending[k].at);
-      force = pending[k].force;
-      until = {pending[k].at + pending[k].for_s.x, pending[k].at + pending[k].for_s.y};
-    }
-    pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(k));
-    run_to(to);
-  };
+  // The drive, as the runtime's: each force from its time on, in the order sent, each axis's for
+  // its duration.
+  sim::LiveStage drive(c.stage);
+  drive.reset(0.0);
+  Vec2 position, velocity, acceleration;
+  double last_apply = 0.0;
   const auto send = [&](double at) {
     last_apply = std::max(at, last_apply);
-    pending.push_back({last_apply, loop.output().force_n, loop.output().force_for_s});
+    drive.command(loop.output().force_n, last_apply, loop.output().force_for_s);
     loop.applied(last_apply);
   };
   StallRun out;
@@ -172,9 +151,10 @@ StallRun run_stall(const Stall& stall) {
   int id = 0;
   for (int k = 0; k < 700; ++k) {
     const double t = k * T;
-    advance(t);
-    if (t >= stall_from)
-      out.lowest_velocity_um_s = std::min(out.lowest_velocity_um_s, stage.velocity_um_s().x);
+    drive.state(t, position, velocity, acceleration);
+    if (t >= stall_from) {
+      out.lowest_velocity_um_s = std::min(out.lowest_velocity_um_s, velocity.x);
+    }
     const int in_stall = k - static_cast<int>(std::lround(stall_from / T));
     if (in_stall >= 0 && in_stall < stall.periods) {
       const bool missed = in_stall >= stall.ticks_missed_from && in_stall <= stall.ticks_missed_to;
@@ -185,21 +165,22 @@ StallRun run_stall(const Stall& stall) {
       continue;
     }
     if (late && t < *late + 2.5 * T) continue;
-    const ConstGrayView image = rig.frame(id++);
+    rig.render.render(position, velocity, static_cast<std::uint64_t>(id++), rig.image.view());
+    const ConstGrayView image = rig.image.view();
     const bool holding = loop.holding();
     loop.step(image, t);
     if (holding && !loop.holding()) out.resumed_at = t;
     // The force that ends the brake (velocity below 2 mm/s): out 0.8 ms late.
     const bool end_of_brake =
-        stall.late_end_of_brake && holding && !late && std::abs(stage.velocity_um_s().x) < 2000.0;
+        stall.late_end_of_brake && holding && !late && std::abs(velocity.x) < 2000.0;
     if (end_of_brake) late = t;
     send(t + delay + (end_of_brake ? 8e-4 : 0.0));
-    const double e = std::abs(loop.output().reference_um.x - stage.position_um().x);
+    const double e = std::abs(loop.output().reference_um.x - position.x);
     if (t > c.skip_s && t < stall_from) out.worst_before_um = std::max(out.worst_before_um, e);
     if (loop.output().position_ok) {
       out.worst_measured_um =
           std::max(out.worst_measured_um,
-                   norm(loop.frame_encoder().encoder().output().position_um - stage.position_um()));
+                   norm(loop.frame_encoder().encoder().output().position_um - position));
     }
     if (out.resumed_at > 0.0 && t > out.resumed_at + c.skip_s) {
       out.worst_after_run_up_um = std::max(out.worst_after_run_up_um, e);

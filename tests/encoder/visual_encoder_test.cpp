@@ -3,9 +3,9 @@
 
 #include <gtest/gtest.h>
 
-#include <limits>
-
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <vector>
 
 #include "allocation_counter.hpp"
@@ -155,6 +155,18 @@ struct Lattice {
   }
 };
 
+// An encoder that measured the stage at the origin at 0 ms and `dx_um` along x at 1 ms, told of
+// the commands from 0 on (none): moving at dx_um per ms, its commanded motion to come.
+std::optional<VisualEncoder> moving_encoder(const Lattice& lattice, double dx_um) {
+  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  EXPECT_TRUE(enc);
+  if (!enc) return std::nullopt;
+  EXPECT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  enc->set_acceleration({0.0, 0.0}, 0.0);
+  EXPECT_EQ(enc->step(lattice.centres({dx_um, 0}), 0.001), EncoderStatus::ok);
+  return std::move(*enc);
+}
+
 TEST(VisualEncoder, HomeSetsTheOriginAndASpuriousBlobIsAnOutlier) {
   const Lattice lattice;
   auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
@@ -237,11 +249,8 @@ TEST(VisualEncoder, ACommandedAccelerationIsPredictedAcrossSkippedFrames) {
 // latches, and a command given for a time before the last measurement only counts from it.
 TEST(VisualEncoder, WithACommandedAccelerationALongGapStillLatches) {
   const Lattice lattice;
-  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  auto enc = moving_encoder(lattice, 5.0);  // 5000 µm/s
   ASSERT_TRUE(enc);
-  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
-  enc->set_acceleration({0.0, 0.0}, 0.0);
-  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);
   enc->set_acceleration({1e6, 0.0}, 0.0005);  // counts from the measurement at 1 ms on
   EXPECT_NEAR(enc->predict_um(0.002).x, 10.0 + 0.5, 1e-6);
   // y (nothing commanded): u = ½·2e6·τ(τ + 1 ms) + 1 µm against 0.4 · 115 µm: fine at τ = 5 ms,
@@ -259,11 +268,8 @@ TEST(VisualEncoder, WithACommandedAccelerationALongGapStillLatches) {
 // before it acts until then (the prediction is the motion as the stage got it).
 TEST(VisualEncoder, ARetimedCommandActsFromItsNewTimeAndThePreviousOneUntilThen) {
   const Lattice lattice;
-  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  auto enc = moving_encoder(lattice, 5.0);  // 5000 µm/s
   ASSERT_TRUE(enc);
-  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
-  enc->set_acceleration({0.0, 0.0}, 0.0);
-  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);  // 5000 µm/s
   enc->set_acceleration({1e6, 0.0}, 0.0012);
   enc->set_acceleration({-2e6, 0.0}, 0.0018);
   enc->retime_acceleration(0.0025);  // the -2 m/s² went out at 2.5 ms, not 1.8 ms
@@ -283,11 +289,8 @@ TEST(VisualEncoder, ARetimedCommandActsFromItsNewTimeAndThePreviousOneUntilThen)
 // command is retimed.
 TEST(VisualEncoder, ACommandedAccelerationActsForItsDurationOnly) {
   const Lattice lattice;
-  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+  auto enc = moving_encoder(lattice, 5.0);  // 5000 µm/s
   ASSERT_TRUE(enc);
-  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
-  enc->set_acceleration({0.0, 0.0}, 0.0);
-  ASSERT_EQ(enc->step(lattice.centres({5, 0}), 0.001), EncoderStatus::ok);  // 5000 µm/s
   const double inf = std::numeric_limits<double>::infinity();
   enc->set_acceleration({-2e6, 1e6}, 0.0015, {0.0025, inf});  // x: to rest in 2.5 ms
   // x: 5 µm/ms for 0.5 ms, then 2.5 ms of braking to rest, then rest; y: 1 m/s² on.
@@ -329,11 +332,8 @@ TEST(VisualEncoder, FramesSpreadOutByAStallAreNotOverspeed) {
 TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {
   const Lattice lattice;  // pitch 240 × 115 µm
   for (const double braking : {1e7, 2e7}) {
-    auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+    auto enc = moving_encoder(lattice, 100.0);  // 100 mm/s
     ASSERT_TRUE(enc);
-    ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
-    enc->set_acceleration({0.0, 0.0}, 0.0);
-    ASSERT_EQ(enc->step(lattice.centres({100, 0}), 0.001), EncoderStatus::ok);  // 100 mm/s
     enc->set_acceleration({-braking, 0.0}, 0.001);
     // The stage does what was commanded.
     const auto x = [braking](double t) {

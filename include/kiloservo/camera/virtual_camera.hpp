@@ -4,7 +4,7 @@
 // each frame with sim::CameraSimulator at the simulated stage's state at that moment. Any GigE
 // Vision client sees it (AravisCamera opens it by device_id() or by the interface's address).
 //
-// The stage (LiveStage) is the sim::XyStage advanced on the host's steady clock: the renderer
+// The stage (sim::LiveStage) is the sim::XyStage advanced on the host's steady clock: the renderer
 // reads its state at the frame's time, a controller (the runtime, in the same process) commands
 // its forces; each read or command first integrates the stage up to now under the force held.
 //
@@ -35,12 +35,11 @@
 
 #include <array>
 #include <atomic>
-#include <limits>
 #include <memory>
-#include <mutex>
 #include <string>
 
 #include "kiloservo/camera/frame_source.hpp"
+#include "kiloservo/sim/live_stage.hpp"
 #include "kiloservo/sim/scene_config.hpp"
 #include "kiloservo/sim/stage_config.hpp"
 
@@ -57,8 +56,6 @@ struct VirtualCameraConfig {
   int cpu = -1;                   // pin the camera's thread to this CPU (negative: no affinity)
 };
 
-class LiveStage;
-
 class VirtualCamera final : public TruthSource {
  public:
   static Expected<std::unique_ptr<VirtualCamera>> create(const VirtualCameraConfig& config);
@@ -70,7 +67,7 @@ class VirtualCamera final : public TruthSource {
   [[nodiscard]] std::string device_id() const;
   [[nodiscard]] const std::string& address() const noexcept { return config_.interface_address; }
   // The plant the frames are rendered from.
-  [[nodiscard]] LiveStage& stage() noexcept { return *stage_; }
+  [[nodiscard]] sim::LiveStage& stage() noexcept { return *stage_; }
   bool truth(std::uint64_t frame_id, ExposureTruth& out) const noexcept override;
   [[nodiscard]] std::uint64_t frames_rendered() const noexcept { return rendered_.load(); }
   [[nodiscard]] double render_us_max() const noexcept { return render_us_max_.load(); }
@@ -96,7 +93,7 @@ class VirtualCamera final : public TruthSource {
   };
   friend struct Impl;
   VirtualCameraConfig config_;
-  std::unique_ptr<LiveStage> stage_;
+  std::unique_ptr<sim::LiveStage> stage_;
   std::unique_ptr<Impl> impl_;
   std::array<Slot, kTruthSlots> slots_;
   std::atomic<std::uint64_t> rendered_{0};
@@ -104,45 +101,6 @@ class VirtualCamera final : public TruthSource {
   std::atomic<std::uint64_t> kicks_{0};
   std::atomic<double> stall_s_{0.0};
   std::atomic<bool> priority_refused_{false};
-};
-
-// The simulated stage on the host's clock, shared by the renderer and the controller. Its drive
-// applies each force command from the time the command names: now, or later, as a drive that
-// latches its commands at a fixed delay after the exposure (the loop's design delay) does.
-class LiveStage {
- public:
-  explicit LiveStage(const sim::StageConfig& config);
-  ~LiveStage();
-  // At rest at the origin, its clock starting at `t_s` (host steady clock).
-  void reset(double t_s) noexcept;
-  // `force_n` from `t_s` on (host steady clock; a time already past: from now), each axis's for
-  // `for_s` at most (then none: a brake that ends where it stops the stage, whenever the next
-  // command comes). Commands take effect in the order given; a later one never acts before an
-  // earlier one.
-  void command(Vec2 force_n, double t_s,
-               Vec2 for_s = {std::numeric_limits<double>::infinity(),
-                             std::numeric_limits<double>::infinity()}) noexcept;
-  // Integrates up to `t_s`; the state then.
-  void state(double t_s, Vec2& position_um, Vec2& velocity_um_s, Vec2& acceleration_um_s2) noexcept;
-
- private:
-  void advance(double t_s) noexcept;
-  void integrate_to(double t_s) noexcept;
-  struct Plant;
-  struct Pending {
-    Vec2 force_n;
-    double t_s = 0.0;
-    Vec2 for_s;
-  };
-  void take(const Pending& command) noexcept;
-  static constexpr std::size_t kPending = 8;
-  std::unique_ptr<Plant> plant_;
-  std::mutex mutex_;
-  Vec2 force_n_;
-  Vec2 until_s_;  // per axis, when the force in effect ends
-  double t_s_ = 0.0;
-  std::array<Pending, kPending> pending_{};  // commands not yet acting, in time order
-  std::size_t n_pending_ = 0;
 };
 
 }  // namespace kiloservo::camera

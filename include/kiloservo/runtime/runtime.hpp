@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The real-time loop: control::ServoLoop (the per-frame encoder, reference, controllers and
 // safety that the simulation uses) driven by frame arrival from a camera::FrameSource, its forces
-// sent to the stage — here the simulated camera::LiveStage (a real drive would take its place).
+// sent to the stage — here the simulated sim::LiveStage (a real drive would take its place).
 //
 // Start: frames are taken and given back until the stream is regular (warmup_frames in a row
 // within 1.5 periods), then servoing starts at the next frame (its exposure is t = 0).
@@ -106,7 +106,7 @@ struct RuntimeResult {
 // truth per frame (may be null: the error figures are then null). `interrupt`: set from another
 // thread or a signal handler to stop safely (may be null).
 Expected<RuntimeResult> run_runtime(const RuntimeConfig& config, camera::FrameSource& source,
-                                    camera::LiveStage* stage, const camera::TruthSource* truth,
+                                    sim::LiveStage* stage, const camera::TruthSource* truth,
                                     const std::atomic<bool>* interrupt);
 
 }  // namespace kiloservo::runtime
