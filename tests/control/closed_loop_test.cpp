@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "allocation_counter.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/live_stage.hpp"
 #include "kiloservo/sim/xy_stage.hpp"
@@ -308,6 +309,24 @@ TEST(ServoLoop, ACommandSentAfterABrakeTickLeavesThatBrakeInThePrediction) {
   // The tick's brake (model: force over mass, friction aside) from the tick to the handling.
   const double dv = brake / c.stage.x.mass_kg * 1e6 * (handled - tick);
   EXPECT_LT(encoder.predict_velocity_um_s(handled).x, v_frame + 0.8 * dv);
+}
+
+// The per-frame calls the real-time loop makes allocate nothing after the first frame.
+TEST(ServoLoop, StepSkipMeasureAndHoldAllocateNothing) {
+  LoopRig rig(ClosedLoopConfig{});
+  ServoLoop& loop = rig.loop;
+  loop.step(rig.frame(0), 0.0);
+  const ConstGrayView image = rig.frame(1);
+  kiloservo::testing::AllocationCounter counter;
+  loop.step(image, 1e-3);
+  loop.skip(2e-3);
+  loop.measure(image, 2e-3);  // that period's frame, come late
+  loop.applied(2.9e-3);
+  loop.step(image, 3e-3);
+  loop.hold(4e-3);  // a camera stall's brake, then frames again
+  loop.hold(5e-3);
+  loop.step(image, 6e-3);
+  EXPECT_EQ(counter.count(), 0u);
 }
 
 TEST(ClosedLoop, StopAndGoSettlesEachStep) {

@@ -11,10 +11,8 @@
 #include <string>
 #include <thread>
 
-#include "../support/allocation_counter.hpp"
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/camera/virtual_camera.hpp"
-#include "kiloservo/sim/camera_simulator.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -55,26 +53,6 @@ RuntimeConfig base_config(double duration_s) {
   rc.watchdog_periods = 3.0;
   rc.realtime.fifo_priority = 10;  // a warning where not permitted; the test does not rely on it
   return rc;
-}
-
-TEST(ServoLoop, StepAndSkipAllocateNothing) {
-  control::ClosedLoopConfig c;
-  auto loop = control::ServoLoop::create(c);
-  ASSERT_TRUE(loop) << loop.error().what();
-  auto sim = sim::CameraSimulator::create(c.scene);
-  ASSERT_TRUE(sim);
-  Image image(c.scene.camera.width_px, c.scene.camera.height_px);
-  sim->render({0, 0}, {0, 0}, 0, image.view());
-  loop->step(image.view(), 0.0);
-  sim->render({0, 0}, {0, 0}, 1, image.view());
-  testing::AllocationCounter counter;
-  loop->step(image.view(), 1e-3);
-  loop->skip(2e-3);
-  loop->step(image.view(), 3e-3);
-  loop->hold(4e-3);  // a camera stall's brake, then frames again
-  loop->hold(5e-3);
-  loop->step(image.view(), 6e-3);
-  EXPECT_EQ(counter.count(), 0u);
 }
 
 TEST(Runtime, TheLoopTracksOnTheVirtualCameraWithoutEncoderSlip) {
