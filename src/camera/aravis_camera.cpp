@@ -23,6 +23,8 @@ struct AravisCamera::Impl {
   ArvStream* stream = nullptr;
   ArvBuffer* current = nullptr;
   std::vector<ArvBuffer*> pool;
+  // Per buffer (its user data): when the receiving thread closed it, on the host's steady clock.
+  std::unique_ptr<std::atomic<double>[]> closed_s;
   SourceCounters counters;
   double period_s = 1e-3;
   double last_exposure_s = 0.0;  // the last frame's (for one without a time stamp)
@@ -31,6 +33,7 @@ struct AravisCamera::Impl {
   bool have_last_id = false;
   std::uint64_t last_id = 0;
   double clock_offset_s = std::numeric_limits<double>::infinity();  // host − camera, smallest
+  double last_arrival_s = -1.0;               // the last frame's (negative: none yet)
   std::atomic<int> stream_priority_error{0};  // errno of the receiving thread's priority
 
   ~Impl() {
@@ -45,9 +48,18 @@ struct AravisCamera::Impl {
 
 namespace {
 
-// Aravis calls this from its receiving thread; at INIT that thread takes its priority.
-void on_stream_event(void* user_data, ArvStreamCallbackType type, ArvBuffer* /*buffer*/) {
+// Aravis calls this from its receiving thread: at INIT that thread takes its priority; at
+// BUFFER_DONE the buffer's arrival (its last packet, or its giving up) is stamped.
+void on_stream_event(void* user_data, ArvStreamCallbackType type, ArvBuffer* buffer) {
   auto* m = static_cast<AravisCamera::Impl*>(user_data);
+  if (type == ARV_STREAM_CALLBACK_TYPE_BUFFER_DONE && buffer != nullptr) {
+    const void* slot = arv_buffer_get_user_data(buffer);
+    if (slot != nullptr) {
+      static_cast<std::atomic<double>*>(const_cast<void*>(slot))
+          ->store(host_now_s(), std::memory_order_release);
+    }
+    return;
+  }
   if (type != ARV_STREAM_CALLBACK_TYPE_INIT || m->config.stream_fifo_priority <= 0) return;
   sched_param sp{};
   sp.sched_priority = m->config.stream_fifo_priority;
@@ -189,8 +201,12 @@ Expected<void> AravisCamera::start() {
                                           : ARV_GV_STREAM_PACKET_RESEND_NEVER,
                    nullptr);
     }
+    m.closed_s =
+        std::make_unique<std::atomic<double>[]>(static_cast<std::size_t>(m.config.buffers));
     for (int i = 0; i < m.config.buffers; ++i) {
-      ArvBuffer* b = arv_buffer_new(payload, nullptr);
+      m.closed_s[static_cast<std::size_t>(i)].store(-1.0);
+      ArvBuffer* b =
+          arv_buffer_new_full(payload, nullptr, &m.closed_s[static_cast<std::size_t>(i)], nullptr);
       arv_stream_push_buffer(m.stream, b);
     }
   }
@@ -230,6 +246,7 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
     if (!stale) break;
     arv_stream_push_buffer(m.stream, b);
   }
+  const double popped_s = host_now_s();
   m.current = b;
   const double steady_minus_real = steady_minus_real_s();
   std::uint64_t missed = 0;
@@ -240,12 +257,19 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
   m.counters.lost += missed;
   frame.missed_before = missed;
   frame.frame_id = id;
-  const double system_s =
+  // Arrival: when the receiving thread closed the buffer. Aravis queues a buffer before it calls
+  // back, so a stamp not newer than the last frame's is this buffer's previous one: the buffer
+  // was closed just now, as it was taken.
+  const auto* slot = static_cast<const std::atomic<double>*>(arv_buffer_get_user_data(b));
+  const double closed_s = slot != nullptr ? slot->load(std::memory_order_acquire) : -1.0;
+  frame.arrival_s = closed_s > m.last_arrival_s ? closed_s : popped_s;
+  m.last_arrival_s = frame.arrival_s;
+  // The leader's host time (its first packet) for the camera clock's offset.
+  const double leader_s =
       static_cast<double>(arv_buffer_get_system_timestamp(b)) * 1e-9 + steady_minus_real;
-  frame.arrival_s = system_s > 0.0 ? system_s : host_now_s();
   const double camera_s = static_cast<double>(arv_buffer_get_timestamp(b)) * 1e-9;
-  if (camera_s > 0.0) {
-    m.clock_offset_s = std::min(m.clock_offset_s, frame.arrival_s - camera_s);
+  if (camera_s > 0.0 && leader_s > 0.0) {
+    m.clock_offset_s = std::min(m.clock_offset_s, leader_s - camera_s);
     frame.exposure_s = camera_s + m.clock_offset_s + 0.5 * m.exposure_s;
   } else {
     // No time stamp (the frame's leader packet was lost): a period per frame id after the last.

@@ -39,12 +39,18 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   ASSERT_TRUE(reference);
   Image expected(vcc.scene.camera.width_px, vcc.scene.camera.height_px);
   int complete = 0, with_truth = 0, identical = 0, on_grid = 0;
-  double last_exposure = 0.0;
+  double last_exposure = 0.0, last_arrival = 0.0;
   Frame f;
   for (int i = 0; i < 100; ++i) {
     const FrameStatus s = (*cam)->next(f, 1.0);
+    const double returned = host_now_s();
     if (s == FrameStatus::kTimeout) continue;
     ASSERT_NE(s, FrameStatus::kClosed);
+    // Arrival: the buffer closed by the receiving thread, this frame's and not a stamp of the
+    // buffer's last use, before next() gave it.
+    EXPECT_GT(f.arrival_s, last_arrival);
+    EXPECT_LE(f.arrival_s, returned);
+    last_arrival = f.arrival_s;
     if (s == FrameStatus::kOk) {
       ++complete;
       ASSERT_EQ(f.image.width(), vcc.scene.camera.width_px);

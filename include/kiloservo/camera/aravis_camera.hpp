@@ -28,6 +28,10 @@
 // Missing packets: with packet_resend, Aravis asks the camera to resend them (GVCP PACKETRESEND)
 // within the frame retention; stream_statistics() counts missing and resent packets.
 //
+// Arrival (Frame::arrival_s) is when the receiving thread closed the buffer, its last packet
+// in: stamped from the stream's BUFFER_DONE callback. Aravis' own system time stamp is the
+// leader's, the frame's first packet; with the camera's time stamp it gives the clock offset.
+//
 // The stream uses plain UDP sockets, not Aravis' packet-socket ring (whose block retire timeout
 // delays frames by milliseconds). With stream_fifo_priority the receiving thread runs SCHED_FIFO
 // (set from its own start-up callback); a refusal is a warning in start_warnings().

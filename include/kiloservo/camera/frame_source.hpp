@@ -32,7 +32,7 @@ struct Frame {
   ConstGrayView image;              // valid until release()
   std::uint64_t frame_id = 0;       // the camera's id
   double exposure_s = 0.0;          // middle of the exposure, host steady clock
-  double arrival_s = 0.0;           // when the buffer reached the host (steady clock)
+  double arrival_s = 0.0;           // when the whole buffer was on the host (steady clock)
   std::uint64_t missed_before = 0;  // ids skipped since the previous frame
   FrameStatus status = FrameStatus::kClosed;
 };
