@@ -122,7 +122,7 @@ void VisualEncoder::retime_acceleration(double from_t_s) noexcept {
   set_acceleration(last.a_um_s2, from_t_s, last.for_s);
 }
 
-void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept {
+void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv, bool magnitude) const noexcept {
   double dxa[2] = {0.0, 0.0}, dva[2] = {0.0, 0.0};
   for (int axis = 0; axis < 2; ++axis) {
     double& x = dxa[axis];
@@ -133,7 +133,8 @@ void VisualEncoder::known_motion(double t_s, Vec2& dx, Vec2& dv) const noexcept 
       const double hi = i + 1 < n_segments_ ? std::min(segments_[i + 1].t_s, t_s) : t_s;
       if (!(hi > lo)) continue;
       // The acceleration until its end, then the velocity reached.
-      const double a = axis == 0 ? seg.a_um_s2.x : seg.a_um_s2.y;
+      const double signed_a = axis == 0 ? seg.a_um_s2.x : seg.a_um_s2.y;
+      const double a = magnitude ? std::abs(signed_a) : signed_a;
       const double end = seg.t_s + (axis == 0 ? seg.for_s.x : seg.for_s.y);
       const double dt = std::max(std::min(hi, end) - lo, 0.0);
       x += (hi - lo) * v + dt * (0.5 * dt + (hi - lo - dt)) * a;
@@ -177,19 +178,28 @@ Vec2 VisualEncoder::predict_velocity_um_s(double t_s) const noexcept {
 Vec2 VisualEncoder::uncertainty_um(double t_s) const noexcept {
   constexpr double kInfinity = std::numeric_limits<double>::infinity();
   if (!referenced_ || !velocity_known_) return {kInfinity, kInfinity};
-  Vec2 known = a_known_max_before_;
-  for (std::size_t i = 0; i < n_segments_; ++i) {
-    known = {std::max(known.x, std::abs(segments_[i].a_um_s2.x)),
-             std::max(known.y, std::abs(segments_[i].a_um_s2.y))};
-  }
   const double tau = t_s - last_t_s_;
   const double growth = 0.5 * tau * (tau + last_dt_s_);
-  const auto axis = [&](double commanded) {
-    const double a = model_ ? config_.model_error_um_s2 + config_.model_error_fraction * commanded
-                            : config_.max_acceleration_um_s2;
-    return a * growth + config_.position_noise_um;
+  const double noise = config_.position_noise_um;
+  if (!model_) {
+    const double a = config_.max_acceleration_um_s2;
+    return {a * growth + noise, a * growth + noise};
+  }
+  // The commanded accelerations before the last measurement (through the velocity estimate,
+  // τ·dt/2) and the commanded motion since, |a| integrated exactly: a brake that has ended adds
+  // the motion it commanded, not its acceleration over the whole gap.
+  Vec2 before = a_known_max_before_;
+  for (std::size_t i = 0; i < n_segments_ && segments_[i].t_s < last_t_s_; ++i) {
+    before = {std::max(before.x, std::abs(segments_[i].a_um_s2.x)),
+              std::max(before.y, std::abs(segments_[i].a_um_s2.y))};
+  }
+  Vec2 commanded_um, commanded_v;
+  known_motion(t_s, commanded_um, commanded_v, /*magnitude=*/true);
+  const auto axis = [&](double a_before, double motion_um) {
+    return config_.model_error_um_s2 * growth +
+           config_.model_error_fraction * (a_before * 0.5 * tau * last_dt_s_ + motion_um) + noise;
   };
-  return {axis(known.x), axis(known.y)};
+  return {axis(before.x, commanded_um.x), axis(before.y, commanded_um.y)};
 }
 
 Vec2 VisualEncoder::predicted_image_shift_px(double t_s) const noexcept {

@@ -342,21 +342,52 @@ TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {
     const double t = braking == 1e7 ? 0.006 : 0.007;
     const double growth = 0.5 * (t - 0.001) * (t - 0.001 + 0.001);
     const Vec2 u = enc->uncertainty_um(t);
-    EXPECT_NEAR(u.x, (2e6 + 0.25 * braking) * growth + 1.0, 1e-9);
+    // The brake starts at the measurement (no share in the velocity estimate): 25 % of its
+    // commanded motion, braking·τ²/2.
+    const double tau = t - 0.001;
+    EXPECT_NEAR(u.x, 2e6 * growth + 0.25 * braking * 0.5 * tau * tau + 1.0, 1e-9);
     EXPECT_NEAR(u.y, 2e6 * growth + 1.0, 1e-9);
     EXPECT_LT(u.y, 0.4 * 115.0);
     if (braking == 1e7) {
-      // x: 68.5 µm, beyond 0.4 of the y pitch but within 0.4 of its own.
+      // x: 62.3 µm, beyond 0.4 of the y pitch but within 0.4 of its own.
       EXPECT_GT(u.x, 0.4 * 115.0);
       EXPECT_LT(u.x, 0.4 * 240.0);
       EXPECT_EQ(enc->step(lattice.centres({x(t), 0}), t), EncoderStatus::ok);
       EXPECT_NEAR(enc->output().position_um.x, x(t), 1e-6);
     } else {
-      // x: 148 µm > 96 µm: latched, though y alone would pass.
+      // x: 133 µm > 96 µm: latched, though y alone would pass.
       EXPECT_GT(u.x, 0.4 * 240.0);
       EXPECT_EQ(enc->step(lattice.centres({x(t), 0}), t), EncoderStatus::prediction_uncertain);
     }
   }
+}
+
+// A brake that ends where it stops the stage widens the uncertainty by 25 % of the motion it
+// commanded, not by 25 % of its deceleration over the whole gap: after a 20 m/s² brake from
+// 20 mm/s, a 9 ms gap stays within the x guard (the bound of the peak acceleration, 248 µm, was
+// not). And the bound holds: a stage whose brake gave only 75 % of the deceleration, still
+// moving at a quarter of its speed, is where the bound allows.
+TEST(VisualEncoder, ABrakeThatHasEndedWidensTheUncertaintyByTheMotionItCommandedOnly) {
+  const Lattice lattice;
+  EncoderConfig config;
+  config.model_error_um_s2 = 0.5e6;  // the closed loop's default (control.model_error_n)
+  auto enc = VisualEncoder::create(config, lattice.camera);
+  ASSERT_TRUE(enc);
+  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+  enc->set_acceleration({0.0, 0.0}, 0.0);
+  ASSERT_EQ(enc->step(lattice.centres({20.0, 0}), 0.001), EncoderStatus::ok);  // 20 mm/s
+  const double inf = std::numeric_limits<double>::infinity();
+  enc->set_acceleration({-20e6, 0.0}, 0.0015, {0.001, inf});  // to rest in 1 ms
+  const double t = 0.010;
+  // ½·0.5e6·τ(τ + 1 ms) + 0.25·(20e6·(1 ms)²/2 + 20 µm/ms·(10 − 2.5) ms) + 1 µm.
+  const double commanded = 20e6 * 0.5e-6 + 20e6 * 1e-3 * (t - 0.0025);
+  EXPECT_NEAR(enc->uncertainty_um(t).x, 0.5 * 0.5e6 * 0.009 * 0.010 + 0.25 * commanded + 1.0, 1e-9);
+  EXPECT_LT(enc->uncertainty_um(t).x, 0.4 * 240.0);
+  EXPECT_NEAR(enc->predict_um(t).x, 20.0 + 10.0 + 10.0, 1e-9);  // at rest from 2.5 ms
+  // The weak brake: 15 m/s² for 1 ms, then 5 mm/s on: 40 µm beyond the prediction.
+  const double weak = 20.0 + 10.0 + (20.0 - 0.5 * 15e6 * 1e-6) + 5000.0 * (t - 0.0025);
+  EXPECT_EQ(enc->step(lattice.centres({weak, 0}), t), EncoderStatus::ok);
+  EXPECT_NEAR(enc->output().position_um.x, weak, 1e-6);
 }
 
 TEST(VisualEncoder, ATimeStampThatDoesNotIncreaseIsRejected) {

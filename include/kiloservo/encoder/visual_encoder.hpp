@@ -32,11 +32,16 @@
 // The commanded motion. A loop that knows its own force command (through the plant model) gives
 // the acceleration it commands with set_acceleration(a, from_t): the prediction then adds the
 // commanded motion since the last measurement (piecewise-constant accelerations, integrated
-// exactly), the velocity estimate drops the lag that known acceleration causes, and a_max above is
-// replaced, per axis, by the bound on what the model does not explain: `model_error_um_s2`
-// (2 m/s² standalone; the closed loop sets it from control.model_error_n over the lighter axis'
-// mass, 0.5 m/s² by default) + `model_error_fraction` (25 %) of the largest acceleration
-// commanded on that axis since the measurement before the last. The uncertainty then grows with
+// exactly), the velocity estimate drops the lag that known acceleration causes, and the a_max
+// term above is replaced, per axis, by the bound on what the model does not explain:
+//   model_error_um_s2 · τ(τ + dt)/2 + model_error_fraction · (A · τ·dt/2 + D(τ)),
+// `model_error_um_s2` an acceleration the model lacks (2 m/s² standalone; the closed loop sets it
+// from control.model_error_n over the lighter axis' mass, 0.5 m/s² by default), and
+// `model_error_fraction` (25 %) a relative error of every commanded acceleration: A the largest
+// commanded on that axis before the last measurement (the velocity estimate's share) and D(τ) the
+// commanded motion since, of |a| integrated exactly (the double integral). For a constant command
+// that is fraction·|a|·τ(τ + dt)/2; a brake that ends where it stops the stage adds only the
+// motion it commanded, not its deceleration over the whole gap. The uncertainty then grows with
 // that residual, not with the whole acceleration: frames that do not come (lost packets, a
 // stalled camera) stay within the guard for longer (at 1 kHz about 5 with 2 m/s², 12 with the
 // loop's 0.5 m/s² at constant velocity, 8 in an 8 m/s² stop-and-go move; 2 without a model),
@@ -153,8 +158,9 @@ class VisualEncoder {
   VisualEncoder(const EncoderConfig& config, const calib::TelecentricCamera& camera);
   EncoderStatus finish(EncoderStatus status) noexcept;
   // The commanded motion since the last measurement, up to t_s: displacement beyond the
-  // velocity's, and velocity change.
-  void known_motion(double t_s, Vec2& dx_um, Vec2& dv_um_s) const noexcept;
+  // velocity's, and velocity change (`magnitude`: of |a|, the bound on what a relative error of
+  // the accelerations can move).
+  void known_motion(double t_s, Vec2& dx_um, Vec2& dv_um_s, bool magnitude = false) const noexcept;
   void restart_known_motion(double t_s) noexcept;
   EncoderStatus reference(std::size_t n) noexcept;
   EncoderStatus measure_prepared(std::size_t n, double t_s) noexcept;
