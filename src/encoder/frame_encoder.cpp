@@ -34,4 +34,10 @@ EncoderStatus FrameEncoder::step(ConstGrayView image, double t_s) noexcept {
   return encoder_.step(tracking_.features(), t_s);
 }
 
+void FrameEncoder::rehearse(ConstGrayView image) noexcept {
+  tracking_.reset();
+  for (int pass = 0; pass < 2; ++pass) detect::track(image, {}, config_.tracking, tracking_);
+  tracking_.reset();
+}
+
 }  // namespace kiloservo::encoder

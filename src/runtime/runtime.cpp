@@ -120,6 +120,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
                            frame.missed_before == 0 && st == FrameStatus::kOk;
       steady = regular ? steady + 1 : 0;
       previous = frame.arrival_s;
+      if (st == FrameStatus::kOk) servo->rehearse(frame.image);  // warm caches for the first frames
       source.release();
     }
     if (steady < cfg.warmup_frames) {

@@ -312,12 +312,27 @@ TEST(ServoLoop, ACommandSentAfterABrakeTickLeavesThatBrakeInThePrediction) {
 }
 
 // The per-frame calls the real-time loop makes allocate nothing after the first frame.
-TEST(ServoLoop, StepSkipMeasureAndHoldAllocateNothing) {
+// The warm-up frames' rehearsal leaves nothing behind: the loop servos after it exactly as
+// without it (its first frame a full detection, the encoder unreferenced until then).
+TEST(ServoLoop, ARehearsalBeforeServoingChangesNothing) {
+  LoopRig rehearsed(ClosedLoopConfig{}), plain(ClosedLoopConfig{});
+  for (int k = 0; k < 3; ++k) rehearsed.loop.rehearse(rehearsed.frame(100 + k));
+  for (int k = 0; k < 20; ++k) {
+    const double t = k * 1e-3;
+    rehearsed.loop.step(rehearsed.frame(k), t);
+    plain.loop.step(plain.frame(k), t);
+    ASSERT_EQ(rehearsed.loop.output().measured_um, plain.loop.output().measured_um) << k;
+    ASSERT_EQ(rehearsed.loop.output().force_n, plain.loop.output().force_n) << k;
+  }
+}
+
+TEST(ServoLoop, StepSkipMeasureHoldAndRehearseAllocateNothing) {
   LoopRig rig(ClosedLoopConfig{});
   ServoLoop& loop = rig.loop;
   loop.step(rig.frame(0), 0.0);
   const ConstGrayView image = rig.frame(1);
   kiloservo::testing::AllocationCounter counter;
+  loop.rehearse(image);
   loop.step(image, 1e-3);
   loop.skip(2e-3);
   loop.measure(image, 2e-3);  // that period's frame, come late

@@ -153,6 +153,9 @@ class ServoLoop {
 
   // The stage starts at rest at the encoder's origin.
   void reset() noexcept;
+  // A frame before servoing, the stage at rest: its detection only, to warm the caches
+  // (FrameEncoder::rehearse); nothing of the loop's state changes.
+  void rehearse(ConstGrayView image) noexcept { encoder_->rehearse(image); }
   // A whole frame, `t_s` its mid-exposure time.
   ServoStatus step(ConstGrayView image, double t_s) noexcept;
   // A frame that did not arrive whole: no measurement, the position predicted.

@@ -35,6 +35,11 @@ class FrameEncoder {
 
   // `t_s`: the middle of the frame's exposure.
   EncoderStatus step(ConstGrayView image, double t_s) noexcept;
+  // Before servoing, the stage at rest (a camera's warm-up frames): step()'s detection, a full one
+  // and then a tracked one with no shift, its results dropped and the encoder untouched. The
+  // first frames servoed then find the detection's code and workspace in the caches, not several
+  // times slower (a live run's first ten frames took 2 to 6 times their usual detection time).
+  void rehearse(ConstGrayView image) noexcept;
   void home(Vec2 position_um = {}) noexcept { encoder_.home(position_um); }
   void home(Vec2 position_um, Vec2 velocity_um_s) noexcept {
     encoder_.home(position_um, velocity_um_s);
