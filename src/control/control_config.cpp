@@ -28,6 +28,8 @@ void bind(io::ConfigSchema& s, ControlConfig& c) {
   s.add("control.dwell_s", &c.dwell_s, Bounds{0, 10}, "stop-and-go: held settled this long, s");
   s.add("control.max_step_s", &c.max_step_s, Bounds{0.01, 100},
         "stop-and-go: a step not settled by then is a fault, s");
+  s.add("control.correct_after_s", &c.correct_after_s, Bounds{0.001, 100},
+        "stop-and-go: an error beyond the tolerance this long after a move is a new move, s");
   s.add("control.calibration_scale", &c.calibration_scale, Bounds{0.5, 2},
         "controller's µm/px relative to the calibration (robustness studies)");
   s.add("control.horizon", &c.horizon, Bounds{1, 20},

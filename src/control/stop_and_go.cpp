@@ -59,6 +59,7 @@ StopAndGoConfig stop_and_go_config(const ControlConfig& control, const calib::Ca
   c.settle_tolerance_um = control.settle_tolerance_um;
   c.dwell_s = control.dwell_s;
   c.max_step_s = control.max_step_s;
+  c.correct_after_s = control.correct_after_s;
   return c;
 }
 
@@ -101,6 +102,10 @@ Expected<StopAndGo> StopAndGo::create(const StopAndGoConfig& config) {
     errors.add("stop-and-go: max_step_s = " + num(config.max_step_s) +
                ": must exceed min_move_s = " + num(config.min_move_s));
   }
+  if (!(config.correct_after_s > 0.0)) {
+    errors.add("stop-and-go: correct_after_s = " + num(config.correct_after_s) +
+               ": must be positive");
+  }
   if (!errors.empty()) return errors;
   return StopAndGo(config);
 }
@@ -111,6 +116,7 @@ void StopAndGo::reset() noexcept {
   target_at_um_ = {kNaN, kNaN};
   settled_since_s_ = -1.0;
   steps_ = 0;
+  corrections_ = 0;
   error_um_ = v_ref_um_s_ = a_ref_um_s2_ = {};
 }
 
@@ -169,23 +175,28 @@ bool StopAndGo::take_next(double t_s, std::span<const detect::Feature> features)
   target_px_ = best->centre_px;
   target_size_px_ = {static_cast<double>(best->box.width), static_cast<double>(best->box.height)};
   start_px_ = best->centre_px;
-  step_start_s_ = t_s + config_.actuation_delay_s;
-  const double distance_m = norm(J * (config_.centre_px - start_px_)) * 1e-6;
-  move_s_ = std::max(config_.min_move_s, std::sqrt(kPeakQuinticAcceleration * distance_m /
-                                                   config_.step_acceleration_m_s2));
+  begin_move(t_s);
+  step_start_s_ = move_start_s_;
   ++steps_;
   return true;
 }
 
+void StopAndGo::begin_move(double t_s) noexcept {
+  const double distance_m = norm(config_.stage_um_per_px * (config_.centre_px - start_px_)) * 1e-6;
+  move_start_s_ = t_s + config_.actuation_delay_s;
+  move_s_ = std::max(config_.min_move_s, std::sqrt(kPeakQuinticAcceleration * distance_m /
+                                                   config_.step_acceleration_m_s2));
+}
+
 double StopAndGo::plan(double t_s, Vec2 target_px) noexcept {
   const calib::Mat2& J = config_.stage_um_per_px;
-  const double tau = std::clamp((t_s - step_start_s_) / move_s_, 0.0, 1.0);
+  const double tau = std::clamp((t_s - move_start_s_) / move_s_, 0.0, 1.0);
   const Vec2 span = config_.centre_px - start_px_;
   reference_px_ = start_px_ + quintic(tau).s * span;
   error_um_ = J * (reference_px_ - target_px);
   // Mean velocity and acceleration of the plan over the interval this frame's force acts.
   const double T = config_.frame_period_s;
-  const double t0 = t_s + config_.actuation_delay_s - step_start_s_;
+  const double t0 = t_s + config_.actuation_delay_s - move_start_s_;
   const Quintic q0 = quintic(std::clamp(t0 / move_s_, 0.0, 1.0));
   const Quintic q1 = quintic(std::clamp((t0 + T) / move_s_, 0.0, 1.0));
   v_ref_um_s_ = J * (((q1.s - q0.s) / T) * span);
@@ -235,6 +246,14 @@ StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> fea
     settled_since_s_ = -1.0;
   }
   if (t_s - step_start_s_ > config_.max_step_s) return StopAndGoStatus::kTimeout;
+  if (settled_since_s_ < 0.0 && t_s - (move_start_s_ + move_s_) >= config_.correct_after_s) {
+    // Held off the centre by friction: a correction move from where the target is now.
+    start_px_ = target_px_;
+    begin_move(t_s);
+    ++corrections_;
+    plan(t_s, target_px_);
+    return StopAndGoStatus::kMoving;
+  }
   return StopAndGoStatus::kSettling;
 }
 

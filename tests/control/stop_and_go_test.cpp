@@ -22,7 +22,8 @@ struct StepRun {
 };
 
 // Closed loop on exact feature positions: the plant, the delay and the image-based law.
-StepRun run_stop_and_go(double calibration_scale, double duration_s, double max_step_s = 0.5) {
+StepRun run_stop_and_go(double calibration_scale, double duration_s, double max_step_s = 0.5,
+                        double correct_after_s = ControlConfig{}.correct_after_s) {
   const testing::SyntheticView view;
   sim::StageConfig sc;
   auto stage = sim::XyStage::create(sc).value();
@@ -30,6 +31,7 @@ StepRun run_stop_and_go(double calibration_scale, double duration_s, double max_
   ControlConfig cc;
   cc.calibration_scale = calibration_scale;
   cc.max_step_s = max_step_s;
+  cc.correct_after_s = correct_after_s;
   auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
   AxisController ax(tune(cc, sc.x), feedforward_model(sc.x), 1e-3, true);
   AxisController ay(tune(cc, sc.y), feedforward_model(sc.y), 1e-3, true);
@@ -85,17 +87,58 @@ TEST(StopAndGo, StepsFromFeatureToFeatureAndSettlesAtEach) {
 
 TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
   for (double scale : {0.95, 1.05}) {
-    // Slower than with the exact scale: the feed-forward is 5 % off, so a move ends a few µm
-    // off, and the last micrometre is crept off against Coulomb friction by the integral.
-    const StepRun run = run_stop_and_go(scale, 3.0, 2.0);
+    // The feed-forward is 5 % off, so a move ends a few µm off, where Coulomb friction holds the
+    // stage: a correction move takes it the rest of the way (see stop_and_go.hpp).
+    const StepRun run = run_stop_and_go(scale, 3.0);
     EXPECT_EQ(run.faults, 0) << scale;
-    ASSERT_GE(run.final_error_um.size(), 8U) << scale;
+    ASSERT_GE(run.final_error_um.size(), 20U) << scale;
     // Each feature still ends at the image centre: the error is measured in the image, and is
     // judged settled in the controller's (wrong) µm, so the true tolerance is 0.5 µm / scale.
     for (double e : run.final_error_um) EXPECT_LT(e, 0.5 / scale) << scale;
     std::printf("scale %.2f: %zu steps, settle median %.1f ms\n", scale, run.final_error_um.size(),
                 median(run.settle_ms));
+    EXPECT_LT(median(run.settle_ms), 100.0) << scale;
+    // Without the correction moves the integral alone creeps the last micrometres off against
+    // the friction (given 2 s a step not to time out): 129 and 164 ms against 64 ms.
+    const StepRun creep = run_stop_and_go(scale, 3.0, 2.0, 100.0);
+    EXPECT_EQ(creep.faults, 0) << scale;
+    std::printf("  without correction moves: %zu steps, settle median %.1f ms\n",
+                creep.final_error_um.size(), median(creep.settle_ms));
+    EXPECT_GT(median(creep.settle_ms), 1.5 * median(run.settle_ms)) << scale;
   }
+}
+
+// A stage held short of the centre after the move (friction against a small error): once the
+// error has stayed beyond the tolerance for correct_after_s after the move's end, a new move
+// from where the target is, in the direction of the rest; the step ends when it is centred.
+TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
+  const testing::SyntheticView view;
+  const ControlConfig cc;
+  auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
+  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
+  const double end = sg.step_start_s() + sg.move_duration_s();
+  const Vec2 target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
+  const Vec2 held = target_um - Vec2{2.0, 0.0};  // 2 µm short, at rest
+  double t = 1e-3;
+  for (; t < end + cc.correct_after_s - 1e-9; t += 1e-3) {
+    const auto s = sg.step(t, view.features(held), held);
+    ASSERT_EQ(s, t < end ? StopAndGoStatus::kMoving : StopAndGoStatus::kSettling) << t;
+  }
+  EXPECT_EQ(sg.corrections(), 0U);
+  ASSERT_EQ(sg.step(t, view.features(held), held), StopAndGoStatus::kMoving);
+  EXPECT_EQ(sg.corrections(), 1U);
+  EXPECT_EQ(sg.steps(), 1U);             // the same step
+  EXPECT_LT(norm(sg.error_um()), 1e-6);  // from where the stage is
+  EXPECT_GT(sg.v_ref_um_s().x, 0.0);     // towards the rest of the way
+  EXPECT_NEAR(sg.v_ref_um_s().y, 0.0, 1e-6);
+  // Centred after the correction: settled, and the step done after the dwell.
+  StopAndGoStatus s = StopAndGoStatus::kMoving;
+  for (int k = 0; k < 30 && s != StopAndGoStatus::kStepDone; ++k) {
+    t += 1e-3;
+    s = sg.step(t, view.features(target_um), target_um);
+  }
+  EXPECT_EQ(s, StopAndGoStatus::kStepDone);
+  EXPECT_EQ(sg.corrections(), 1U);
 }
 
 TEST(StopAndGo, TheFirstStepTakesTheNearestFeatureAheadInTheRowNearestTheCentre) {
@@ -174,9 +217,10 @@ TEST(StopAndGo, BadConfigIsReportedInFull) {
   c.stage_um_per_px = {0.0, 0.0, 0.0, 0.0};
   c.direction = 2;
   c.dwell_s = -1.0;
+  c.correct_after_s = 0.0;
   auto sg = StopAndGo::create(c);
   ASSERT_FALSE(sg);
-  EXPECT_EQ(sg.error().messages().size(), 3U) << sg.error().what();
+  EXPECT_EQ(sg.error().messages().size(), 4U) << sg.error().what();
 }
 
 TEST(StopAndGo, StepAllocatesNothing) {

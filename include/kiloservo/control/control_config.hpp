@@ -32,6 +32,7 @@ struct ControlConfig {
   double settle_tolerance_um = 0.5;  // image error (through the estimated scale) to count settled
   double dwell_s = 0.005;            // held settled this long before the next feature
   double max_step_s = 0.5;           // a step not settled by then is a fault
+  double correct_after_s = 0.02;     // an error off the tolerance this long after a move: another
   double calibration_scale = 1.0;    // the controller's µm/px relative to the calibration's
   // Constant velocity.
   int horizon = 7;               // features planned through (the re-planner's horizon)

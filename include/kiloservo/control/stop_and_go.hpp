@@ -21,6 +21,18 @@
 // image, so the feature still ends at the centre. The step is done when the error (through J⁻¹) has
 // stayed within settle_tolerance_um for dwell_s; then the next feature is taken.
 //
+// A correction move. A stage at rest is held by its Coulomb friction against any force below it:
+// a move that ends a few micrometres off (a scale 3 % off, a frame stalled mid-move) leaves the PID
+// an error its proportional force cannot move (kp·e < F_c below ~13 µm on x at the default
+// gains), and the integral creeps it off in the order of a second (the default stage's friction
+// slope at rest, F_c / v_s, is a damper of 6000 N·s/m). So an error still beyond the tolerance
+// correct_after_s after the move ends becomes a move of its own: the same quintic from where the
+// target is now to the centre, whose reference velocity gives the friction its feed-forward. It
+// ends closer, not exactly (at the low speeds of a short move the feed-forward covers only part of
+// the friction: in simulation a 1 µm correction ends about a third short), and a few corrections
+// bring it within the tolerance: with a scale 5 % off the median step settles in 64 ms, against
+// 129–164 ms without them (stop_and_go_test). The step's time and its timeout count from the step.
+//
 // The target is followed from frame to frame as the detected feature nearest where it is expected:
 // its last image position moved by the stage's measured displacement since then (the encoder's,
 // through J⁻¹; without one, where it was), within 0.4 of the feature's width and height. A frame
@@ -51,6 +63,8 @@ struct StopAndGoConfig {
   double settle_tolerance_um = 0.5;
   double dwell_s = 0.005;
   double max_step_s = 0.5;
+  // An error beyond the tolerance this long after a move: a correction move (see above).
+  double correct_after_s = 0.02;
   double actuation_delay_s = 0.0;  // frame time stamp → its force acts (sample-to-force delay)
   double frame_period_s = 1e-3;    // the force is held this long
 };
@@ -97,8 +111,11 @@ class StopAndGo {
   // The target's measured and reference image positions.
   [[nodiscard]] Vec2 target_px() const noexcept { return target_px_; }
   [[nodiscard]] Vec2 reference_px() const noexcept { return reference_px_; }
-  // Steps begun (the first one counts), when the current one began, and its planned length.
+  // Steps begun (the first one counts), when the current one began, and the planned length of
+  // its current move (the step's, or a correction's).
   [[nodiscard]] std::uint64_t steps() const noexcept { return steps_; }
+  // Correction moves since reset() (see above).
+  [[nodiscard]] std::uint64_t corrections() const noexcept { return corrections_; }
   [[nodiscard]] double step_start_s() const noexcept { return step_start_s_; }
   [[nodiscard]] double move_duration_s() const noexcept { return move_s_; }
   [[nodiscard]] const StopAndGoConfig& config() const noexcept { return config_; }
@@ -107,6 +124,8 @@ class StopAndGo {
   explicit StopAndGo(const StopAndGoConfig& config) noexcept
       : config_(config), image_px_per_um_(config.stage_um_per_px.inverse()) {}
   bool take_next(double t_s, std::span<const detect::Feature> features) noexcept;
+  // A move from start_px_ to the centre, its force acting from actuation_delay_s after t_s.
+  void begin_move(double t_s) noexcept;
   // Where the target is at the stage position `position_um` (NaN without one to go from).
   [[nodiscard]] Vec2 expected_target_px(Vec2 position_um) const noexcept;
   // The reference at t_s, the error to `target_px` and the feed-forward; returns the move's phase.
@@ -125,12 +144,14 @@ class StopAndGo {
   Vec2 start_px_;
   Vec2 reference_px_;
   double step_start_s_ = 0.0;
+  double move_start_s_ = 0.0;  // the current move's (the step's, or a correction's)
   double move_s_ = 0.0;
   double settled_since_s_ = -1.0;
   Vec2 error_um_;
   Vec2 v_ref_um_s_;
   Vec2 a_ref_um_s2_;
   std::uint64_t steps_ = 0;
+  std::uint64_t corrections_ = 0;
 };
 
 }  // namespace kiloservo::control
