@@ -137,7 +137,12 @@ Expected<ServoLoop> ServoLoop::create(const ClosedLoopConfig& cfg) {
 }
 
 void ServoLoop::reset() noexcept {
-  encoder_->home({0.0, 0.0}, {0.0, 0.0});
+  // A stage the loop drives starts at rest; one it only watches may already move.
+  if (config_.forces_act) {
+    encoder_->home({0.0, 0.0}, {0.0, 0.0});
+  } else {
+    encoder_->home({0.0, 0.0});
+  }
   sg_->reset();
   ax_.reset();
   ay_.reset();
@@ -283,7 +288,7 @@ void ServoLoop::finish(const char* fault, double t, double acts_s) noexcept {
   // previous command acted until then; replacing it from its own start, the prediction lost that
   // brake's motion, 8 µm over 4 ms, and the next frame's was implausible).
   const Vec2 v = encoder_->encoder().predict_velocity_um_s(t);
-  if (finite(v) && finite(out_.force_n)) {
+  if (config_.forces_act && finite(v) && finite(out_.force_n)) {
     command_from_s_ = std::max(
         std::nextafter(command_from_s_, std::numeric_limits<double>::infinity()), t + delay_s_);
     command_t_s_ = t;

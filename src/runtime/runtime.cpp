@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "kiloservo/io/config_schema.hpp"
 #include "kiloservo/runtime/spsc_ring.hpp"
 
 namespace kiloservo::runtime {
@@ -65,7 +66,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
         " s: must be in [0, 1] (a stalled camera's frames back within this are re-acquired)");
   }
   if (cfg.log_capacity < 16) errors.add("run: log capacity must be at least 16 records");
-  auto servo = control::ServoLoop::create(cfg.loop);
+  control::ClosedLoopConfig loop_config = cfg.loop;
+  loop_config.forces_act = stage != nullptr;  // no drive: the forces are logged, not applied
+  auto servo = control::ServoLoop::create(loop_config);
   if (!servo) errors.merge(servo.error());
   if (!errors.empty()) return errors;
   const double T = 1.0 / cfg.loop.scene.camera.fps;
@@ -103,10 +106,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     return s.error();
   }
   camera::Frame frame;
-  // Warm-up: the stream's first frames come irregularly (sockets, buffers, the camera's own
+  // Warm-up: a live stream's first frames come irregularly (sockets, buffers, the camera's own
   // start). Servoing starts once `warmup_frames` frames in a row came within 1.5 periods each;
-  // the stage is at rest meanwhile.
-  {
+  // the stage is at rest meanwhile. A recorded source is servoed from its first frame.
+  if (source.live()) {
     const double give_up = host_now_s() + cfg.first_frame_timeout_s;
     int steady = 0;
     double previous = -1.0;
@@ -131,7 +134,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
                    std::to_string(cfg.first_frame_timeout_s).substr(0, 4) + " s (" +
                    std::to_string(cfg.warmup_frames) +
                    " frames in a row within 1.5 frame periods each): is the camera streaming at " +
-                   std::to_string(cfg.loop.scene.camera.fps) + " fps?");
+                   io::format_number(cfg.loop.scene.camera.fps) + " fps?");
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
@@ -141,7 +144,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   double first_exposure = 0.0, last_exposure = 0.0;
   std::uint64_t id_span = 0, dropped = 0;
   int rest_frames = 0;
-  enum class End { kDuration, kCamera, kInterrupt, kFault } end = End::kDuration;
+  enum class End { kDuration, kCamera, kRecording, kInterrupt, kFault } end = End::kDuration;
   auto push = [&](const LogRecord& r) {
     if (!ring.push(r)) ++dropped;
   };
@@ -201,6 +204,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
         have_first ? std::max(0.0, deadline - host_now_s()) : cfg.first_frame_timeout_s;
     const FrameStatus status = source.next(frame, timeout);
     const double got = host_now_s();
+    if (status == FrameStatus::kClosed && !source.live() && have_first) {
+      if (end == End::kDuration) end = End::kRecording;  // its last frame played
+      break;
+    }
     if (status == FrameStatus::kClosed || (status == FrameStatus::kTimeout && !have_first)) {
       if (end == End::kDuration) end = End::kCamera;
       break;
@@ -379,6 +386,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
       if (rest_frames >= 5) break;
     }
+  } else if (end == End::kRecording) {
+    res.stop_reason = "the recording ended: its " + std::to_string(id_span + 1) + " frames played";
   } else if (end == End::kInterrupt) {
     res.stop_reason = "interrupted: the stage was stopped";
   } else if (end == End::kFault && relock_failed) {

@@ -24,6 +24,7 @@ class FileSource final : public FrameSource {
   void stop() noexcept override { index_ = images_.size(); }
   [[nodiscard]] SourceCounters counters() const noexcept override { return counters_; }
   [[nodiscard]] double frame_period_s() const noexcept override { return period_s_; }
+  [[nodiscard]] bool live() const noexcept override { return false; }
   [[nodiscard]] std::size_t size() const noexcept { return images_.size(); }
 
  private:

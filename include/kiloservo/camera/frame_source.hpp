@@ -53,6 +53,9 @@ class FrameSource {
   virtual void stop() noexcept = 0;
   [[nodiscard]] virtual SourceCounters counters() const noexcept = 0;
   [[nodiscard]] virtual double frame_period_s() const noexcept = 0;
+  // A live stream (a camera): its first frames may come irregularly, and a frame not taken is
+  // gone. A recorded source (files) plays every frame on time from the first.
+  [[nodiscard]] virtual bool live() const noexcept { return true; }
 };
 
 // What the scene looked like at a frame's exposure: known only to a simulated source.

@@ -75,6 +75,10 @@ struct ClosedLoopConfig {
   double skip_s = 0.1;          // constant velocity: figures after this (the run-up)
   double blind_from_s = -1.0;   // fault injection: frames from this time on are black (if >= 0)
   int max_skipped_frames = 3;   // lost/incomplete frames in a row before a controlled stop
+  // Whether a drive applies the forces. Without one (a camera watched, frames replayed) they are
+  // computed and logged only, and the encoder predicts from the measured motion alone, not from
+  // commanded motion that never happens.
+  bool forces_act = true;
 };
 
 // One line of log.csv.

@@ -4,7 +4,9 @@
 // sent to the stage — here the simulated sim::LiveStage (a real drive would take its place).
 //
 // Start: frames are taken and given back until the stream is regular (warmup_frames in a row
-// within 1.5 periods), then servoing starts at the next frame (its exposure is t = 0).
+// within 1.5 periods; each rehearses the detection, ServoLoop::rehearse), then servoing starts at
+// the next frame (its exposure is t = 0). A recorded source (FrameSource::live() false) is servoed
+// from its first frame, and its last one ends the run.
 //
 // Per frame, in the calling thread (the loop thread): wait for the next buffer → ServoLoop::step
 // (or skip() for an incomplete frame and for each frame id that never arrived: the position is
@@ -102,7 +104,8 @@ struct RuntimeResult {
   bool truth_known = false;
 };
 
-// `stage`: the plant to command (may be null: the forces are only logged). `truth`: the scene's
+// `stage`: the plant to command (may be null: the forces are only logged, and the encoder predicts
+// from the measured motion alone: ClosedLoopConfig::forces_act false). `truth`: the scene's
 // truth per frame (may be null: the error figures are then null). `interrupt`: set from another
 // thread or a signal handler to stop safely (may be null).
 Expected<RuntimeResult> run_runtime(const RuntimeConfig& config, camera::FrameSource& source,
