@@ -184,6 +184,7 @@ bool StopAndGo::take_next(double t_s, std::span<const detect::Feature> features)
 void StopAndGo::begin_move(double t_s) noexcept {
   const double distance_m = norm(config_.stage_um_per_px * (config_.centre_px - start_px_)) * 1e-6;
   move_start_s_ = t_s + config_.actuation_delay_s;
+  held_since_s_ = -1.0;
   move_s_ = std::max(config_.min_move_s, std::sqrt(kPeakQuinticAcceleration * distance_m /
                                                    config_.step_acceleration_m_s2));
 }
@@ -246,7 +247,13 @@ StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> fea
     settled_since_s_ = -1.0;
   }
   if (t_s - step_start_s_ > config_.max_step_s) return StopAndGoStatus::kTimeout;
-  if (settled_since_s_ < 0.0 && t_s - (move_start_s_ + move_s_) >= config_.correct_after_s) {
+  // Held: the error has not moved by more than the tolerance since held_since_s_ (a stage still
+  // on its way, say back from an overshoot, is left to the controllers).
+  if (held_since_s_ < 0.0 || norm(error_um_ - held_error_um_) > config_.settle_tolerance_um) {
+    held_since_s_ = t_s;
+    held_error_um_ = error_um_;
+  }
+  if (settled_since_s_ < 0.0 && t_s - held_since_s_ >= config_.correct_after_s) {
     // Held off the centre by friction: a correction move from where the target is now.
     start_px_ = target_px_;
     begin_move(t_s);

@@ -109,8 +109,9 @@ TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
 }
 
 // A stage held short of the centre after the move (friction against a small error): once the
-// error has stayed beyond the tolerance for correct_after_s after the move's end, a new move
-// from where the target is, in the direction of the rest; the step ends when it is centred.
+// error has stayed put beyond the tolerance for correct_after_s, a new move from where the target
+// is, in the direction of the rest; the step ends when it is centred. A stage still on its way
+// (back from an overshoot) gets none.
 TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
   const testing::SyntheticView view;
   const ControlConfig cc;
@@ -118,21 +119,36 @@ TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
   ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
   const double end = sg.step_start_s() + sg.move_duration_s();
   const Vec2 target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
-  const Vec2 held = target_um - Vec2{2.0, 0.0};  // 2 µm short, at rest
-  double t = 1e-3;
-  for (; t < end + cc.correct_after_s - 1e-9; t += 1e-3) {
-    const auto s = sg.step(t, view.features(held), held);
-    ASSERT_EQ(s, t < end ? StopAndGoStatus::kMoving : StopAndGoStatus::kSettling) << t;
+  auto moving = sg;
+  // Coming back from a 20 µm overshoot at 0.5 µm a frame for 40 ms: no correction.
+  for (double t = 1e-3; t < end + 0.04; t += 1e-3) {
+    const double back = t > end ? 20.0 - 0.5e3 * (t - end) : 20.0;
+    const Vec2 at = target_um + Vec2{back, 0.0};
+    const StopAndGoStatus s = moving.step(t, view.features(at), at);
+    if (t > end) {
+      ASSERT_EQ(s, StopAndGoStatus::kSettling) << t;
+    }
   }
-  EXPECT_EQ(sg.corrections(), 0U);
-  ASSERT_EQ(sg.step(t, view.features(held), held), StopAndGoStatus::kMoving);
+  EXPECT_EQ(moving.corrections(), 0U);
+  // Held 2 µm short from the move's end on: the correction when the error has stayed put for
+  // correct_after_s.
+  const Vec2 held = target_um - Vec2{2.0, 0.0};
+  double settling_from = -1.0;
+  StopAndGoStatus s = StopAndGoStatus::kMoving;
+  double t = 1e-3;
+  for (; t < 0.2; t += 1e-3) {
+    s = sg.step(t, view.features(held), held);
+    if (s == StopAndGoStatus::kSettling && settling_from < 0.0) settling_from = t;
+    if (s == StopAndGoStatus::kMoving && settling_from >= 0.0) break;
+  }
+  ASSERT_EQ(s, StopAndGoStatus::kMoving);
+  EXPECT_NEAR(t - settling_from, cc.correct_after_s, 1.5e-3);
   EXPECT_EQ(sg.corrections(), 1U);
   EXPECT_EQ(sg.steps(), 1U);             // the same step
   EXPECT_LT(norm(sg.error_um()), 1e-6);  // from where the stage is
   EXPECT_GT(sg.v_ref_um_s().x, 0.0);     // towards the rest of the way
   EXPECT_NEAR(sg.v_ref_um_s().y, 0.0, 1e-6);
   // Centred after the correction: settled, and the step done after the dwell.
-  StopAndGoStatus s = StopAndGoStatus::kMoving;
   for (int k = 0; k < 30 && s != StopAndGoStatus::kStepDone; ++k) {
     t += 1e-3;
     s = sg.step(t, view.features(target_um), target_um);

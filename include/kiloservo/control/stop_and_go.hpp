@@ -25,8 +25,10 @@
 // a move that ends a few micrometres off (a scale 3 % off, a frame stalled mid-move) leaves the PID
 // an error its proportional force cannot move (kp·e < F_c below ~13 µm on x at the default
 // gains), and the integral creeps it off in the order of a second (the default stage's friction
-// slope at rest, F_c / v_s, is a damper of 6000 N·s/m). So an error still beyond the tolerance
-// correct_after_s after the move ends becomes a move of its own: the same quintic from where the
+// slope at rest, F_c / v_s, is a damper of 6000 N·s/m). So after the move, an error beyond the
+// tolerance that has stayed put (changed by less than the tolerance) for correct_after_s — the
+// stage held, not on its way back from an overshoot, which the controllers take — becomes a move
+// of its own: the same quintic from where the
 // target is now to the centre, whose reference velocity gives the friction its feed-forward. It
 // ends closer, not exactly (at the low speeds of a short move the feed-forward covers only part of
 // the friction: in simulation a 1 µm correction ends about a third short), and a few corrections
@@ -144,7 +146,9 @@ class StopAndGo {
   Vec2 start_px_;
   Vec2 reference_px_;
   double step_start_s_ = 0.0;
-  double move_start_s_ = 0.0;  // the current move's (the step's, or a correction's)
+  double move_start_s_ = 0.0;   // the current move's (the step's, or a correction's)
+  double held_since_s_ = -1.0;  // after the move: since when the error has stayed near held_error
+  Vec2 held_error_um_;
   double move_s_ = 0.0;
   double settled_since_s_ = -1.0;
   Vec2 error_um_;
