@@ -215,9 +215,10 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
     // A skipped frame keeps the last row: its features do not move in stage coordinates.
     if (!started_) {
       // From where the stage will be when the first force acts (after a hold, the last brake
-      // still moves it until then).
-      const Vec2 from = encoder_->encoder().predict_um(t + delay_s_);
-      cv_->start(t + delay_s_, finite(from) ? from : meas, row_);
+      // still moves it until then; a frame handled late acts later).
+      const double from_t = std::max(t + delay_s_, acts_s_);
+      const Vec2 from = encoder_->encoder().predict_um(from_t);
+      cv_->start(from_t, finite(from) ? from : meas, row_);
       started_ = true;
     }
     const auto s = cv_->step(t, row_, entered);
@@ -354,7 +355,8 @@ ServoStatus ServoLoop::hold(double t) noexcept {
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
-ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
+ServoStatus ServoLoop::step(ConstGrayView image, double t, double acts_s) noexcept {
+  acts_s_ = std::max(t + delay_s_, std::isfinite(acts_s) ? acts_s : t + delay_s_);
   const auto c0 = Clock::now();
   const auto enc_status = encoder_->step(image, t);
   const auto c1 = Clock::now();
@@ -378,9 +380,12 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
     // previous brake acts until then), and rest is a measured rest: within the stick velocity,
     // where friction holds the stage. (Sized from the measurement itself and ending on the
     // model's word, the brake overshot rest by a delay's braking, or by a period's when a
-    // command went out late, and the run-up began from a stage moving at ~1.5 mm/s.)
+    // command went out late, and the run-up began from a stage moving at ~1.5 mm/s.) A frame
+    // handled late acts later: the hold's brake commands until then are in the prediction (sized
+    // at the frame's own time, a brake for a stage the hold had already stopped drove it back).
+    const double acts = acts_s_;
     if (enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
-      if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(t + delay_s_); finite(v)) {
+      if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(acts); finite(v)) {
         hold_brake_ = {v, {}, {}};  // measured: the model starts again from here
         brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
         const auto rest = [](double& vel, double band) {
@@ -393,9 +398,9 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t) noexcept {
     const Vec2 v = hold_brake_.velocity_um_s;
     if (v.x != 0.0 || v.y != 0.0) {
       out_.force_n = stop_force(hold_brake_, mx_, my_, config_.control.stop_decel_m_s2,
-                                brake_elapsed(t + delay_s_), period_s_, out_.force_for_s);
+                                brake_elapsed(acts), period_s_, out_.force_for_s);
       out_.status = "hold";
-      finish(nullptr, t, t + delay_s_);
+      finish(nullptr, t, acts);
       return ServoStatus::kServoing;
     }
     resume();
@@ -433,6 +438,7 @@ ServoStatus ServoLoop::measure(ConstGrayView image, double t) noexcept {
 }
 
 ServoStatus ServoLoop::skip(double t) noexcept {
+  acts_s_ = t + delay_s_;
   out_.detect_us = 0.0;
   out_.status = "skipped";
   out_.new_step = false;

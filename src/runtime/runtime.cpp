@@ -305,7 +305,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
     res.frames_missed += frame.missed_before;
     if (status == FrameStatus::kOk) {
-      servo->step(frame.image, t);
+      servo->step(frame.image, t, host_now_s() - t0);  // a late frame's force acts from now
       ++res.frames_complete;
     } else {
       servo->skip(t);

@@ -119,6 +119,8 @@ struct Stall {
   int ticks_missed_to = -1;        // period of the stall, inclusive
   bool late_end_of_brake = false;  // the frame force that ends the brake goes out late, and
                                    // the two frames after it never come
+  bool old_frame_first = false;    // the first frame after it is the one exposed as it began,
+                                   // handled with its own time stamp, its force acting now
 };
 
 struct StallRun {
@@ -148,6 +150,7 @@ StallRun run_stall(const Stall& stall) {
   };
   StallRun out;
   const double stall_from = 0.3;
+  Image old_frame(rig.image.width(), rig.image.height());
   std::optional<double> late;  // the frame whose force goes out late
   int id = 0;
   for (int k = 0; k < 700; ++k) {
@@ -157,6 +160,16 @@ StallRun run_stall(const Stall& stall) {
       out.lowest_velocity_um_s = std::min(out.lowest_velocity_um_s, velocity.x);
     }
     const int in_stall = k - static_cast<int>(std::lround(stall_from / T));
+    if (in_stall == 0 && stall.old_frame_first) {
+      rig.render.render(position, velocity, static_cast<std::uint64_t>(id++), old_frame.view());
+    }
+    if (in_stall == stall.periods && stall.old_frame_first) {
+      const bool holding = loop.holding();
+      loop.step(old_frame.view(), stall_from, t);
+      if (holding && !loop.holding()) out.resumed_at = t;
+      send(t);
+      continue;  // this period's own frame comes next period
+    }
     if (in_stall >= 0 && in_stall < stall.periods) {
       const bool missed = in_stall >= stall.ticks_missed_from && in_stall <= stall.ticks_missed_to;
       if (in_stall >= 3 && !missed) {
@@ -214,6 +227,22 @@ TEST(ServoLoop, AStallIsBrakedToRestAndTheRunUpStartsWhereTheStageIs) {
   EXPECT_EQ(r.resumed, 1U);
   EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
   EXPECT_LT(r.worst_after_run_up_um, 2.0 * r.worst_before_um + 0.01);
+}
+
+// The frame that ends a 12-period stall is the one exposed as it began (the camera stalled after
+// its exposure), handled with that time stamp while its force acts at once: the hold's brake has
+// stopped the stage by then, and the brake after the hold must be sized for that, not for the
+// 20 mm/s of the frame's own time (it was: it drove the stage back at 1.2 mm/s here, at ~6 mm/s
+// in a live run). The next frame comes 13 ms after the last measurement, with 20 m/s² of braking
+// in between: beyond the encoder's guard, which refuses it (prediction_uncertain), never a slip.
+TEST(ServoLoop, AnOldFrameThatEndsAStallIsBrakedForTheStageAsItIsWhenItsForceActs) {
+  Stall stall;
+  stall.periods = 12;
+  stall.old_frame_first = true;
+  const StallRun r = run_stall(stall);
+  EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
+  EXPECT_LT(r.worst_measured_um, 1.0);
+  EXPECT_LE(r.faults, 1U);
 }
 
 // At 5 mm/s the brake stops the stage in 2.5 ms; the loop thread misses the three brake ticks

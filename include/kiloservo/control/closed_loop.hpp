@@ -160,8 +160,11 @@ class ServoLoop {
   // A frame before servoing, the stage at rest: its detection only, to warm the caches
   // (FrameEncoder::rehearse); nothing of the loop's state changes.
   void rehearse(ConstGrayView image) noexcept { encoder_->rehearse(image); }
-  // A whole frame, `t_s` its mid-exposure time.
-  ServoStatus step(ConstGrayView image, double t_s) noexcept;
+  // A whole frame, `t_s` its mid-exposure time; `acts_s`, when its force will act if that is
+  // later than the design delay after it (a frame handled late: after a stall, a frame exposed
+  // before it). A brake after a hold is sized for the stage as it will be then.
+  ServoStatus step(ConstGrayView image, double t_s,
+                   double acts_s = -std::numeric_limits<double>::infinity()) noexcept;
   // A frame that did not arrive whole: no measurement, the position predicted.
   ServoStatus skip(double t_s) noexcept;
   // A whole frame for a period already skip()ped (it came after its force's time): the encoder
@@ -205,6 +208,7 @@ class ServoLoop {
 
   ClosedLoopConfig config_;
   std::optional<calib::TelecentricCamera> camera_;
+  double acts_s_ = 0.0;  // when the force of the frame in step() acts
   std::optional<encoder::FrameEncoder> encoder_;
   std::optional<StopAndGo> sg_;
   std::optional<ConstantVelocity> cv_;
