@@ -155,10 +155,18 @@ struct Lattice {
   }
 };
 
+// The closed loop's encoder settings: control.model_error_n's default over the lighter axis.
+EncoderConfig loop_config() {
+  EncoderConfig config;
+  config.model_error_um_s2 = 0.5e6;
+  return config;
+}
+
 // An encoder that measured the stage at the origin at 0 ms and `dx_um` along x at 1 ms, told of
 // the commands from 0 on (none): moving at dx_um per ms, its commanded motion to come.
-std::optional<VisualEncoder> moving_encoder(const Lattice& lattice, double dx_um) {
-  auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+std::optional<VisualEncoder> moving_encoder(const Lattice& lattice, double dx_um,
+                                            const EncoderConfig& config = {}) {
+  auto enc = VisualEncoder::create(config, lattice.camera);
   EXPECT_TRUE(enc);
   if (!enc) return std::nullopt;
   EXPECT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
@@ -309,9 +317,7 @@ TEST(VisualEncoder, ACommandedAccelerationActsForItsDurationOnly) {
 // and the long gaps are the uncertainty check's.
 TEST(VisualEncoder, FramesSpreadOutByAStallAreNotOverspeed) {
   const Lattice lattice;
-  EncoderConfig config;
-  config.model_error_um_s2 = 0.5e6;  // the closed loop's default (control.model_error_n)
-  auto enc = VisualEncoder::create(config, lattice.camera);
+  auto enc = VisualEncoder::create(loop_config(), lattice.camera);
   ASSERT_TRUE(enc);
   const double v = 20000.0;  // µm/s: 180 µm in 9 ms, beyond 0.45 of the 240 µm pitch
   double t = 0.0;
@@ -369,13 +375,8 @@ TEST(VisualEncoder, TheUncertaintyGuardJudgesEachAxisAgainstItsOwnPitch) {
 // moving at a quarter of its speed, is where the bound allows.
 TEST(VisualEncoder, ABrakeThatHasEndedWidensTheUncertaintyByTheMotionItCommandedOnly) {
   const Lattice lattice;
-  EncoderConfig config;
-  config.model_error_um_s2 = 0.5e6;  // the closed loop's default (control.model_error_n)
-  auto enc = VisualEncoder::create(config, lattice.camera);
+  auto enc = moving_encoder(lattice, 20.0, loop_config());  // 20 mm/s
   ASSERT_TRUE(enc);
-  ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
-  enc->set_acceleration({0.0, 0.0}, 0.0);
-  ASSERT_EQ(enc->step(lattice.centres({20.0, 0}), 0.001), EncoderStatus::ok);  // 20 mm/s
   const double inf = std::numeric_limits<double>::infinity();
   enc->set_acceleration({-20e6, 0.0}, 0.0015, {0.001, inf});  // to rest in 1 ms
   const double t = 0.010;
