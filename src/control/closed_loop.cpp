@@ -216,9 +216,8 @@ void ServoLoop::servo(Vec2 meas, double t, bool measured, const char*& fault) no
     if (!started_) {
       // From where the stage will be when the first force acts (after a hold, the last brake
       // still moves it until then; a frame handled late acts later).
-      const double from_t = std::max(t + delay_s_, acts_s_);
-      const Vec2 from = encoder_->encoder().predict_um(from_t);
-      cv_->start(from_t, finite(from) ? from : meas, row_);
+      const Vec2 from = encoder_->encoder().predict_um(acts_s_);
+      cv_->start(acts_s_, finite(from) ? from : meas, row_);
       started_ = true;
     }
     const auto s = cv_->step(t, row_, entered);
@@ -383,9 +382,8 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t, double acts_s) noexce
     // command went out late, and the run-up began from a stage moving at ~1.5 mm/s.) A frame
     // handled late acts later: the hold's brake commands until then are in the prediction (sized
     // at the frame's own time, a brake for a stage the hold had already stopped drove it back).
-    const double acts = acts_s_;
     if (enc_status == encoder::EncoderStatus::ok && finite(eo.velocity_um_s)) {
-      if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(acts); finite(v)) {
+      if (const Vec2 v = encoder_->encoder().predict_velocity_um_s(acts_s_); finite(v)) {
         hold_brake_ = {v, {}, {}};  // measured: the model starts again from here
         brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
         const auto rest = [](double& vel, double band) {
@@ -398,9 +396,9 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t, double acts_s) noexce
     const Vec2 v = hold_brake_.velocity_um_s;
     if (v.x != 0.0 || v.y != 0.0) {
       out_.force_n = stop_force(hold_brake_, mx_, my_, config_.control.stop_decel_m_s2,
-                                brake_elapsed(acts), period_s_, out_.force_for_s);
+                                brake_elapsed(acts_s_), period_s_, out_.force_for_s);
       out_.status = "hold";
-      finish(nullptr, t, acts);
+      finish(nullptr, t, acts_s_);
       return ServoStatus::kServoing;
     }
     resume();
