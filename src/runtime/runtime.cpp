@@ -358,6 +358,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       break;
     }
   }
+  // What the stop did: with no drive, nothing moved.
+  const char* stopped = stage != nullptr ? "the stage was stopped" : "the loop stopped (no drive)";
   // No more frames (the camera is gone) but the stage may be moving: the controlled stop on
   // the host clock, one command per frame period.
   if (end == End::kCamera) {
@@ -372,8 +374,10 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
         have_first
             ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) + " ms after frame " +
                   std::to_string(last_id) + ": it disappeared (silent beyond the " +
-                  std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) +
-                  " ms hold); the stage was braked from " + wd + " frame periods on and stopped"
+                  std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) + " ms hold); " +
+                  (stage != nullptr ? "the stage was braked from " + std::string(wd) +
+                                          " frame periods on and stopped"
+                                    : std::string("the loop stopped (no drive)"))
             : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
     double t = last_t;
     for (int i = 0; i < 20000; ++i) {
@@ -389,16 +393,15 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   } else if (end == End::kRecording) {
     res.stop_reason = "the recording ended: its " + std::to_string(id_span + 1) + " frames played";
   } else if (end == End::kInterrupt) {
-    res.stop_reason = "interrupted: the stage was stopped";
+    res.stop_reason = std::string("interrupted: ") + stopped;
   } else if (end == End::kFault && relock_failed) {
     res.stop_reason = "camera: stalled " + std::to_string(relock_stall_ms).substr(0, 5) +
                       " ms; the position could not be re-acquired after it (" +
                       servo->first_fault() + " at t = " + std::to_string(servo->first_fault_t_s()) +
-                      " s): the stage was braked and stopped";
+                      " s): " + (stage != nullptr ? "the stage was braked and stopped" : stopped);
   } else if (end == End::kFault) {
     res.stop_reason = std::string("fault: ") + servo->first_fault() +
-                      " at t = " + std::to_string(servo->first_fault_t_s()) +
-                      " s: the stage was stopped";
+                      " at t = " + std::to_string(servo->first_fault_t_s()) + " s: " + stopped;
   }
   res.stalls_resumed = servo->resumed();
   source.stop();
