@@ -99,7 +99,7 @@ TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
                 median(run.settle_ms));
     EXPECT_LT(median(run.settle_ms), 100.0) << scale;
     // Without the correction moves the integral alone creeps the last micrometres off against
-    // the friction (given 2 s a step not to time out): 129 and 164 ms against 64 ms.
+    // the friction (given 2 s a step not to time out): 129 and 164 ms against 66 ms.
     const StepRun creep = run_stop_and_go(scale, 3.0, 2.0, 100.0);
     EXPECT_EQ(creep.faults, 0) << scale;
     std::printf("  without correction moves: %zu steps, settle median %.1f ms\n",

@@ -32,7 +32,7 @@
 // target is now to the centre, whose reference velocity gives the friction its feed-forward. It
 // ends closer, not exactly (at the low speeds of a short move the feed-forward covers only part of
 // the friction: in simulation a 1 µm correction ends about a third short), and a few corrections
-// bring it within the tolerance: with a scale 5 % off the median step settles in 64 ms, against
+// bring it within the tolerance: with a scale 5 % off the median step settles in 66 ms, against
 // 129–164 ms without them (stop_and_go_test). The step's time and its timeout count from the step.
 //
 // The target is followed from frame to frame as the detected feature nearest where it is expected:
