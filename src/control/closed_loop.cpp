@@ -404,7 +404,7 @@ ServoStatus ServoLoop::step(ConstGrayView image, double t, double acts_s) noexce
     resume();
   }
   if (!stop_active_ && fault == nullptr) servo(eo.position_um, t, true, fault);
-  finish(fault, t, t + delay_s_);
+  finish(fault, t, acts_s_);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 
@@ -452,7 +452,7 @@ ServoStatus ServoLoop::skip(double t) noexcept {
   if (!finite(predicted)) fault = "non-finite";
   last_meas_um_ = predicted;
   if (!stop_active_ && fault == nullptr) servo(predicted, t, false, fault);
-  finish(fault, t, t + delay_s_);
+  finish(fault, t, acts_s_);
   return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
 }
 

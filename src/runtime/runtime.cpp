@@ -365,9 +365,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   if (end == End::kCamera) {
     const double since_ms = (host_now_s() - last_arrival) * 1e3;
     servo->stop("camera-lost", last_t);
-    if (stage != nullptr) {
-      stage->command(servo->output().force_n, host_now_s(), servo->output().force_for_s);
-    }
+    send(servo->output(), -std::numeric_limits<double>::infinity());  // the brake acts at once
     char wd[32];
     std::snprintf(wd, sizeof wd, "%.3g", cfg.watchdog_periods);
     res.stop_reason =
@@ -384,9 +382,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       std::this_thread::sleep_for(std::chrono::duration<double>(T));
       t += T;
       servo->stop("camera-lost", t);
-      if (stage != nullptr) {
-        stage->command(servo->output().force_n, host_now_s(), servo->output().force_for_s);
-      }
+      send(servo->output(), -std::numeric_limits<double>::infinity());
       rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
       if (rest_frames >= 5) break;
     }
