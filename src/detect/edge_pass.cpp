@@ -133,17 +133,25 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     const LevelSums* f = &fea[e];
     if (b->n < 2) b = sub[other].n >= sub[other + 1].n ? &sub[other] : &sub[other + 1];
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
+    // A level line is extrapolated only a little beyond its samples: fitted where they cover
+    // most of the edge (samples spread evenly over the profiles have a variance of a twelfth of
+    // the range squared), else their mean. The levels of an edge that reaches the image border
+    // come from the profiles still inside it; a slope fitted to those few and extrapolated along
+    // the rest moved the positions by up to 0.2 px with a read noise of 2 grey (a feature with an
+    // edge 2 px from the border, rotation 2°: detect_accuracy's worst centres).
+    const double range = hi[e] - lo[e];
+    const double min_var = std::max(4.0, range * range / 25.0);
     LevelSums::Line b_line{0.0, 0.0, 0.0};
     LevelSums::Line f_line{0.0, 0.0, 0.0};
     if (b->n >= 1) {
-      b_line = b->line(b == &sub[e]);
+      b_line = b->line(b == &sub[e], min_var);
     } else if (fallback != nullptr) {
       b_line.mean_v = fallback->substrate;
     } else {
       return false;
     }
     if (f->n >= 1) {
-      f_line = f->line(f == &fea[e]);
+      f_line = f->line(f == &fea[e], min_var);
     } else if (fallback != nullptr) {
       f_line.mean_v = fallback->feature;
     } else {

@@ -62,7 +62,8 @@ struct LevelSums {
     v += value_sum;
     sv += a * value_sum;
   }
-  // The level along the edge: linear when the samples span enough of it, else their mean.
+  // The level along the edge: linear when the samples span enough of it (their variance in s at
+  // least `min_var`), else their mean.
   struct Line {
     double mean_s;
     double mean_v;
@@ -71,12 +72,12 @@ struct LevelSums {
       return mean_v + slope * (where - mean_s);
     }
   };
-  [[nodiscard]] Line line(bool linear) const noexcept {
+  [[nodiscard]] Line line(bool linear, double min_var) const noexcept {
     const double dn = static_cast<double>(n);
     const double ms = static_cast<double>(s) / dn;
     const double mv = static_cast<double>(v) / dn;
     const double var = static_cast<double>(ss) / dn - ms * ms;
-    if (!linear || n < 8 || var < 4.0) return {ms, mv, 0.0};
+    if (!linear || n < 8 || var < min_var) return {ms, mv, 0.0};
     return {ms, mv, (static_cast<double>(sv) / dn - ms * mv) / var};
   }
 };

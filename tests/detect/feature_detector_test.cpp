@@ -201,6 +201,39 @@ TEST(FeatureDetector, HandlesRotationUpToFiveDegrees) {
   }
 }
 
+// A rotated feature whose bottom edge runs to 1 px from the image border has substrate pixels
+// beyond its windows only at one end of that edge: a level slope fitted to those few and
+// extrapolated along the rest moved the edge by up to 0.14 px with the default read noise.
+TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
+  for (double rotation : {-2.0, 2.0}) {
+    for (const Vec2 stage : {Vec2{115.5, 5.5}, Vec2{115.5, -3.0}}) {
+      sim::SceneConfig scene;
+      scene.camera.rotation_deg = rotation;
+      auto simulator = sim::CameraSimulator::create(scene);
+      ASSERT_TRUE(simulator);
+      Image image(simulator->width(), simulator->height());
+      const DetectorConfig config;
+      DetectorWorkspace ws(config, image.width(), image.height());
+      double worst = 0.0;
+      int near_border = 0;
+      for (std::uint64_t frame = 0; frame < 40; ++frame) {
+        ASSERT_EQ(simulator->render(stage, {}, frame, image.view()), sim::RenderStatus::ok);
+        ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+        for (const auto& f : ws.features()) {
+          double best = 1e9;
+          for (const auto& t : simulator->truth())
+            best = std::min(best, norm(f.centre_px - t.centre_px));
+          worst = std::max(worst, best);
+          const int bottom = f.box.y + f.box.height;
+          if (frame == 0 && (f.box.y <= 2 || bottom >= image.height() - 2)) ++near_border;
+        }
+      }
+      EXPECT_GT(near_border, 0) << "the scene must have a feature at the border";
+      EXPECT_LT(worst, 0.04) << "rotation " << rotation << ", stage " << stage.x << ", " << stage.y;
+    }
+  }
+}
+
 TEST(FeatureDetector, RejectsDustAndMergedFeatures) {
   Rendered r = render(sim::SceneConfig{});
   const GrayView v = r.image.view();
