@@ -10,21 +10,17 @@
 
 namespace kiloservo::detect::pass {
 
-#if defined(__SSE2__)
 namespace {
 
+#if defined(__SSE2__)
 // The level pairs of a top or bottom edge, 16 columns a step: the sums Σ pair and moments
 // Σ i·pair of the two pixels before the window (low) and the two after it (high), in 32-bit
-// lanes, added to the 64-bit totals every 16 steps (a moment lane gains at most 4·510·32000 a
-// step: before 2^31) and by flush().
+// lanes, added to the totals every 16 steps (a moment lane gains at most 4·510·32000 a step:
+// before 2^31) and by flush().
 class LevelPairLanes {
  public:
-  LevelPairLanes(int first_column, std::int64_t& low_sum, std::int64_t& low_moment,
-                 std::int64_t& high_sum, std::int64_t& high_moment) noexcept
-      : low_sum_(low_sum),
-        low_moment_(low_moment),
-        high_sum_(high_sum),
-        high_moment_(high_moment),
+  LevelPairLanes(int first_column, SideSums& sides) noexcept
+      : sides_(sides),
         idx_lo_(_mm_add_epi16(_mm_set1_epi16(static_cast<short>(first_column)),
                               _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7))) {}
 
@@ -54,45 +50,171 @@ class LevelPairLanes {
     _mm_store_si128(reinterpret_cast<__m128i*>(v[2]), hs_);
     _mm_store_si128(reinterpret_cast<__m128i*>(v[3]), hm_);
     for (int l = 0; l < 4; ++l) {
-      low_sum_ += v[0][l];
-      low_moment_ += v[1][l];
-      high_sum_ += v[2][l];
-      high_moment_ += v[3][l];
+      sides_.low += v[0][l];
+      sides_.low_moment += v[1][l];
+      sides_.high += v[2][l];
+      sides_.high_moment += v[3][l];
     }
     ls_ = lm_ = hs_ = hm_ = _mm_setzero_si128();
     steps_ = 0;
   }
 
  private:
-  std::int64_t& low_sum_;
-  std::int64_t& low_moment_;
-  std::int64_t& high_sum_;
-  std::int64_t& high_moment_;
+  SideSums& sides_;
   __m128i idx_lo_;  // the first column of the step, in each of 8 lanes (+ 0 .. 7)
   __m128i ls_ = _mm_setzero_si128(), lm_ = _mm_setzero_si128(), hs_ = _mm_setzero_si128(),
           hm_ = _mm_setzero_si128();
   int steps_ = 0;
 };
 
-// Both sides' level sums from `count` profiles at k = s_lo + step·i, two level pixels per profile
-// on each side (given as their sums and their i-moments): Σk and Σk² in closed form. The
-// feature on the +t side (kFeatureAfter) has the substrate before the window.
+// The fractional parts of the level regions (region_part()) of a run of top or bottom edge
+// columns with windows of whole pixels, whose first pixel's weight w0 = w_c - c1·j is linear in
+// the column j of a chunk and the final pixel's is 1 - w0. With D = first - far low and
+// D' = final - far high, and the chunk's sums S_n = Σ j^n·D and S'_n:
+//   Σ (1 - w0)·D = (1 - w_c)·S0 + c1·S1,   Σ j·(1 - w0)·D = (1 - w_c)·S1 + c1·S2,
+//   Σ w0·D' = w_c·S'0 - c1·S'1,             Σ j·w0·D' = w_c·S'1 - c1·S'2.
+// The sums are exact integers in 32-bit lanes, 16 columns a step: a chunk has at most kChunk
+// columns, so that j² fits the 16-bit lanes of _mm_madd_epi16 (a lane of S2 gains at most
+// 4·255·127² a step: 8 steps stay below 2^31).
+class LevelPartLanes {
+ public:
+  static constexpr int kChunk = 128;
+
+  // The next 16 columns of the chunk: the window's first and final rows, and the rows two beyond.
+  void add(__m128i first, __m128i far_low, __m128i final, __m128i far_high) noexcept {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i dl0 =
+        _mm_sub_epi16(_mm_unpacklo_epi8(first, zero), _mm_unpacklo_epi8(far_low, zero));
+    const __m128i dl1 =
+        _mm_sub_epi16(_mm_unpackhi_epi8(first, zero), _mm_unpackhi_epi8(far_low, zero));
+    const __m128i dh0 =
+        _mm_sub_epi16(_mm_unpacklo_epi8(final, zero), _mm_unpacklo_epi8(far_high, zero));
+    const __m128i dh1 =
+        _mm_sub_epi16(_mm_unpackhi_epi8(final, zero), _mm_unpackhi_epi8(far_high, zero));
+    const __m128i ones = _mm_set1_epi16(1);
+    const __m128i j1 = _mm_add_epi16(j0_, _mm_set1_epi16(8));
+    const __m128i jj1 =
+        _mm_add_epi16(jj0_, _mm_add_epi16(_mm_slli_epi16(j0_, 4), _mm_set1_epi16(64)));
+    const auto sums = [&](__m128i d0, __m128i d1, __m128i* s) {
+      s[0] = _mm_add_epi32(s[0], _mm_madd_epi16(_mm_add_epi16(d0, d1), ones));
+      s[1] = _mm_add_epi32(s[1], _mm_add_epi32(_mm_madd_epi16(d0, j0_), _mm_madd_epi16(d1, j1)));
+      s[2] = _mm_add_epi32(s[2], _mm_add_epi32(_mm_madd_epi16(d0, jj0_), _mm_madd_epi16(d1, jj1)));
+    };
+    sums(dl0, dl1, low_);
+    sums(dh0, dh1, high_);
+    // (j + 16)² = j² + 32·j + 256.
+    jj0_ = _mm_add_epi16(jj0_, _mm_add_epi16(_mm_slli_epi16(j0_, 5), _mm_set1_epi16(256)));
+    j0_ = _mm_add_epi16(j0_, _mm_set1_epi16(16));
+  }
+
+  // The chunk starting at column c, its first w0 `w_c`, into `sides`; then a new chunk.
+  void flush(int c, double w_c, double c1, SideSums& sides) noexcept {
+    alignas(16) std::int32_t v[6][4];
+    for (int n = 0; n < 3; ++n) {
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[n]), low_[n]);
+      _mm_store_si128(reinterpret_cast<__m128i*>(v[3 + n]), high_[n]);
+    }
+    double sum[6] = {};
+    for (int n = 0; n < 6; ++n) sum[n] = static_cast<double>(v[n][0]) + v[n][1] + v[n][2] + v[n][3];
+    const double low = (1.0 - w_c) * sum[0] + c1 * sum[1];
+    const double low_m = (1.0 - w_c) * sum[1] + c1 * sum[2];
+    const double high = w_c * sum[3] - c1 * sum[4];
+    const double high_m = w_c * sum[4] - c1 * sum[5];
+    sides.low_part += low;
+    sides.low_part_moment += c * low + low_m;
+    sides.high_part += high;
+    sides.high_part_moment += c * high + high_m;
+    *this = LevelPartLanes{};
+  }
+
+ private:
+  __m128i j0_ = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);       // the step's first 8 columns' j
+  __m128i jj0_ = _mm_setr_epi16(0, 1, 4, 9, 16, 25, 36, 49);  // and their j²
+  __m128i low_[3] = {_mm_setzero_si128(), _mm_setzero_si128(), _mm_setzero_si128()};
+  __m128i high_[3] = {_mm_setzero_si128(), _mm_setzero_si128(), _mm_setzero_si128()};
+};
+#endif
+
+// The regions' fractional parts of `count` profiles i, from their pixel differences d_low
+// (first - far low) and d_high (final - far high) and first-pixel weights w0 (windows of whole
+// pixels: the final pixel's weight is 1 - w0): Σ (1 - w0)·d_low, Σ w0·d_high and their
+// i-moments, in float lanes added to the doubles every 256 profiles.
+void region_parts(const std::int32_t* d_low, const std::int32_t* d_high, const float* w0, int count,
+                  SideSums& sides) noexcept {
+  int i = 0;
+#if defined(__SSE2__)
+  const auto load = [](const std::int32_t* p) {
+    return _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  };
+  const auto total = [](__m128 v) {
+    alignas(16) float f[4];
+    _mm_store_ps(f, v);
+    return static_cast<double>(f[0]) + f[1] + f[2] + f[3];
+  };
+  while (i + 4 <= count) {
+    const int c = i;
+    const __m128 one = _mm_set1_ps(1.0F), four = _mm_set1_ps(4.0F);
+    __m128 low = _mm_setzero_ps(), low_m = _mm_setzero_ps();
+    __m128 high = _mm_setzero_ps(), high_m = _mm_setzero_ps();
+    __m128 j = _mm_setr_ps(0, 1, 2, 3);
+    for (; i + 4 <= count && i - c < 256; i += 4) {
+      const __m128 w = _mm_loadu_ps(w0 + i);
+      const __m128 l = _mm_mul_ps(_mm_sub_ps(one, w), load(d_low + i));
+      const __m128 h = _mm_mul_ps(w, load(d_high + i));
+      low = _mm_add_ps(low, l);
+      low_m = _mm_add_ps(low_m, _mm_mul_ps(j, l));
+      high = _mm_add_ps(high, h);
+      high_m = _mm_add_ps(high_m, _mm_mul_ps(j, h));
+      j = _mm_add_ps(j, four);
+    }
+    const double l = total(low), h = total(high);
+    sides.low_part += l;
+    sides.low_part_moment += c * l + total(low_m);
+    sides.high_part += h;
+    sides.high_part_moment += c * h + total(high_m);
+  }
+#endif
+  for (; i < count; ++i) {
+    sides.add_parts(i, (1.0 - w0[i]) * d_low[i], static_cast<double>(w0[i]) * d_high[i]);
+  }
+}
+
+// The grey sum of [a, a + 2] along a line of pixels (pixel u covering [u - ½, u + ½]), or NaN
+// where a pixel of it lies beyond the line's ends.
+double region_sum(const PixelLine& line, double a) noexcept {
+  const int u = floor_int(a + 0.5);
+  const double w = u + 0.5 - a;  // pixel u's share, in (0, 1]; pixel u + 2 has 1 - w
+  if (u < line.first || (w < 1.0 ? u + 2 : u + 1) > line.last) return std::nan("");
+  const double sum = w * line.at(u) + line.at(u + 1);
+  return w < 1.0 ? sum + (1.0 - w) * line.at(u + 2) : sum;
+}
+
+// Both sides' level sums from `count` profiles at k = s_lo + step·i, one level region (2 px) per
+// profile on each side: Σk and Σk² in closed form. The feature on the +t side (kFeatureAfter) has
+// the substrate before the window.
 void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::int64_t step,
-                     std::int64_t low_sum, std::int64_t low_moment, std::int64_t high_sum,
-                     std::int64_t high_moment, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
+                     const SideSums& sides, LevelSums& sub_sums, LevelSums& fea_sums) noexcept {
   const std::int64_t c = count, a = s_lo, st = step;
   const std::int64_t sum_i = c * (c - 1) / 2;
   const std::int64_t sum_ii = (c - 1) * c * (2 * c - 1) / 6;
   const std::int64_t ks = c * a + st * sum_i;
   const std::int64_t kss = c * a * a + 2 * a * st * sum_i + st * st * sum_ii;
-  const LevelSums low_sums{2 * c, 2 * ks, 2 * kss, low_sum, a * low_sum + st * low_moment};
-  const LevelSums high_sums{2 * c, 2 * ks, 2 * kss, high_sum, a * high_sum + st * high_moment};
+  const auto sums = [&](std::int64_t v, std::int64_t v_moment, double part, double part_moment) {
+    // Σk·v = a·Σv + step·Σi·v, the integer parts exactly.
+    const double v_all = static_cast<double>(v) + part;
+    const double kv = static_cast<double>(a * v + st * v_moment) +
+                      (static_cast<double>(a) * part + static_cast<double>(st) * part_moment);
+    return LevelSums{2 * c, 2 * ks, 2 * kss, v_all, kv};
+  };
+  const LevelSums low_sums =
+      sums(sides.low, sides.low_moment, sides.low_part, sides.low_part_moment);
+  const LevelSums high_sums =
+      sums(sides.high, sides.high_moment, sides.high_part, sides.high_part_moment);
   sub_sums = kFeatureAfter[e] ? low_sums : high_sums;
   fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
 }
 
 }  // namespace
-#endif
 
 bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
                    std::array<int, 4>& count, bool keep_points) noexcept {
@@ -252,33 +374,41 @@ bool EdgePass::fast_levels(std::size_t e, const EdgeLine& line, int s_lo, int s_
   const std::int32_t* runs = w_.grey + (5 + 2 * e) * w_.stride;
   const std::uint8_t* origin = image_.data() + s_lo;
   const std::ptrdiff_t across = image_.stride();
-  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  SideSums sides;
   for (int r = 0; r < run_count; ++r) {
     const int i = runs[2 * r];
     const int j = r + 1 < run_count ? runs[2 * r + 2] : count;
     const int u0 = runs[2 * r + 1];
-    const std::uint8_t* b1 = origin + (u0 - 1) * across;
-    const std::uint8_t* b2 = origin + (u0 - 2) * across;
-    const std::uint8_t* a1 = origin + (u0 + m + 1) * across;
-    const std::uint8_t* a2 = origin + (u0 + m + 2) * across;
-    LevelPairLanes pairs(i, low_sum, low_moment, high_sum, high_moment);
+    const std::uint8_t* r0 = origin + u0 * across;
+    const std::uint8_t* rm = origin + (u0 + m) * across;
+    const std::uint8_t* b1 = r0 - across;
+    const std::uint8_t* b2 = r0 - 2 * across;
+    const std::uint8_t* a1 = rm + across;
+    const std::uint8_t* a2 = rm + 2 * across;
+    // The first pixel's weight in the window, as fast_edge() has it.
+    const double w_first = u0 + 0.5 + h_ - (line.c0 + line.c1 * (s_lo + i - line.s_ref));
+    LevelPairLanes pairs(i, sides);
+    LevelPartLanes parts;
     int q = i;
     const auto load = [](const std::uint8_t* p) {
       return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
     };
-    for (; q + 16 <= j; q += 16) pairs.add(load(b1 + q), load(b2 + q), load(a1 + q), load(a2 + q));
+    while (q + 16 <= j) {
+      const int c = q;
+      for (; q + 16 <= j && q - c < LevelPartLanes::kChunk; q += 16) {
+        pairs.add(load(b1 + q), load(b2 + q), load(a1 + q), load(a2 + q));
+        parts.add(load(r0 + q), load(b2 + q), load(rm + q), load(a2 + q));
+      }
+      parts.flush(c, w_first - line.c1 * (c - i), line.c1, sides);
+    }
     pairs.flush();
     for (; q < j; ++q) {
-      const std::int32_t low = b1[q] + b2[q];
-      const std::int32_t high = a1[q] + a2[q];
-      low_sum += low;
-      low_moment += static_cast<std::int64_t>(q) * low;
-      high_sum += high;
-      high_moment += static_cast<std::int64_t>(q) * high;
+      const double w0 = w_first - line.c1 * (q - i);
+      sides.add_pairs(q, b1[q] + b2[q], a1[q] + a2[q]);
+      sides.add_parts(q, region_part(r0[q], b2[q], w0), region_part(rm[q], a2[q], 1.0 - w0));
     }
   }
-  side_level_sums(e, count, s_lo, 1, low_sum, low_moment, high_sum, high_moment, sub_sums,
-                  fea_sums);
+  side_level_sums(e, count, s_lo, 1, sides, sub_sums, fea_sums);
   return true;
 #else
   (void)e, (void)line, (void)s_lo, (void)s_hi, (void)step, (void)sub_sums, (void)fea_sums;
@@ -297,24 +427,14 @@ bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int
   const std::ptrdiff_t o1 = across, o2 = 2 * across, om = m * across;
   const std::ptrdiff_t om1 = om + across, om2 = om + 2 * across;
   const std::uint8_t* q = along_x ? image_.data() + s_lo : image_.row(s_lo);
-  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  SideSums sides;
   // The window [t - h, t + h] covers u0 .. u0 + m with weights w0, 1, .., 1, 1 - w0, where
   // u0 = floor(t - h + ½) and w0 = u0 + 1 - (t - h + ½) lies in (0, 1]; t steps linearly.
   const double x_first = line.at(s_lo) - h_ + 0.5;
   const double x_step = line.c1 * step;
-  // One profile: `inner` sums the pixels u0 + 1 .. u0 + m - 1.
-  const auto profile_at = [&](int i, const std::uint8_t* p, int inner, double x, int u0) {
-    const int final_px = p[om];
-    g0[i] = p[0] - final_px;
-    g1[i] = inner + final_px;
-    w0[i] = static_cast<float>((u0 + 1) - x);
-    const std::int32_t low = p[-o1] + p[-o2];
-    const std::int32_t high = p[om1] + p[om2];
-    low_sum += low;
-    low_moment += static_cast<std::int64_t>(i) * low;
-    high_sum += high;
-    high_moment += static_cast<std::int64_t>(i) * high;
-  };
+  // The regions' fractional parts: their pixel differences here, the weighted sums after.
+  std::int32_t* __restrict d_low = w_.grey;  // inner_edge()'s scratch, free here
+  std::int32_t* __restrict d_high = w_.grey + w_.stride;
   if (m == 4 && across == 1) {
     // The usual left or right edge: a row's 9 bytes at fixed offsets.
     for (int i = 0; i < count; ++i, q += along) {
@@ -325,12 +445,9 @@ bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int
       g0[i] = p[0] - final_px;
       g1[i] = p[1] + p[2] + p[3] + final_px;
       w0[i] = static_cast<float>((u0 + 1) - x);
-      const std::int32_t low = p[-1] + p[-2];
-      const std::int32_t high = p[5] + p[6];
-      low_sum += low;
-      low_moment += static_cast<std::int64_t>(i) * low;
-      high_sum += high;
-      high_moment += static_cast<std::int64_t>(i) * high;
+      sides.add_pairs(i, p[-1] + p[-2], p[5] + p[6]);
+      d_low[i] = p[0] - p[-2];
+      d_high[i] = final_px - p[6];
     }
   } else {
     for (int i = 0; i < count; ++i, q += along) {
@@ -339,11 +456,17 @@ bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int
       const std::uint8_t* p = q + u0 * across;
       int inner = 0;
       for (int u = 1; u < m; ++u) inner += p[u * across];
-      profile_at(i, p, inner, x, u0);
+      const int final_px = p[om];
+      g0[i] = p[0] - final_px;
+      g1[i] = inner + final_px;
+      w0[i] = static_cast<float>((u0 + 1) - x);
+      sides.add_pairs(i, p[-o1] + p[-o2], p[om1] + p[om2]);
+      d_low[i] = p[0] - p[-o2];
+      d_high[i] = final_px - p[om2];
     }
   }
-  side_level_sums(e, count, s_lo, step, low_sum, low_moment, high_sum, high_moment, sub_sums,
-                  fea_sums);
+  region_parts(d_low, d_high, w0, count, sides);
+  side_level_sums(e, count, s_lo, step, sides, sub_sums, fea_sums);
   return true;
 }
 
@@ -653,8 +776,8 @@ void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s
                             std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
   bordered_ = true;
   const bool along_x = kAlongX[e];
-  const bool after = kFeatureAfter[e];
-  const int away = after ? -1 : 1;  // towards the substrate along t
+  LevelSums& low = kFeatureAfter[e] ? sub : fea;  // the levels on the -t side
+  LevelSums& high = kFeatureAfter[e] ? fea : sub;
   const std::size_t base = w_.stride * e;
   double* s = w_.s + base;
   double* t = w_.t + base;
@@ -676,13 +799,9 @@ void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s
     sums[n] = sum.inside;
     outside[n] = sum.outside_length;
     ++n;
-    // Levels from the two pixels just beyond the window on each side.
-    const int ub = floor_int(t0 + away * (h_ + 1.0) + 0.5);
-    const int uf = floor_int(t0 - away * (h_ + 1.0) + 0.5);
-    for (int j = 0; j < 2; ++j) {
-      if (pl.inside(ub + away * j)) sub.add(k, pl.origin[(ub + away * j) * pl.step]);
-      if (pl.inside(uf - away * j)) fea.add(k, pl.origin[(uf - away * j) * pl.step]);
-    }
+    // Levels from the 2 px beyond each end of the full window, where they lie inside the image.
+    if (const double v = region_sum(pl, t0 - h_ - 2.0); !std::isnan(v)) low.add_pair_of(2, k, v);
+    if (const double v = region_sum(pl, t0 + h_); !std::isnan(v)) high.add_pair_of(2, k, v);
   }
 }
 
@@ -757,7 +876,7 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
   const std::ptrdiff_t across = along_x ? image_.stride() : 1;  // from pixel u to u + 1
   const std::ptrdiff_t along = along_x ? step : step * image_.stride();
   const std::uint8_t* origin = along_x ? image_.data() + s_lo : image_.row(s_lo);
-  std::int64_t low_sum = 0, low_moment = 0, high_sum = 0, high_moment = 0;
+  SideSums sides;
   if (along_x && step == 1) {
     // A run of columns with the same window rows at a time, row by row.
     for (int i = 0; i < count;) {
@@ -771,8 +890,7 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
       } else {
         while (j < count && start[j] == u0 && end[j] == u1) ++j;
       }
-      columns(origin, across, i, j, u0, u1, first, whole, final, low_sum, low_moment, high_sum,
-              high_moment);
+      columns(origin, across, i, j, u0, u1, t, first, whole, final, sides);
       i = j;
     }
   } else {
@@ -788,12 +906,9 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
         first[i] = p[0];
         final[i] = p[o4];
         whole[i] = p[o1] + p[o2] + p[o3];
-        const std::int32_t low = p[-o1] + p[-o2];
-        const std::int32_t high = p[o5] + p[o6];
-        low_sum += low;
-        low_moment += static_cast<std::int64_t>(i) * low;
-        high_sum += high;
-        high_moment += static_cast<std::int64_t>(i) * high;
+        const double w0 = start[i] + 0.5 + h - t[i];
+        sides.add_pairs(i, p[-o1] + p[-o2], p[o5] + p[o6]);
+        sides.add_parts(i, region_part(p[0], p[-o2], w0), region_part(p[o4], p[o6], 1.0 - w0));
       }
     }
     for (; i < count; ++i) {
@@ -802,8 +917,6 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
       const std::uint8_t* p = origin + i * along + u0 * across;
       first[i] = p[0];
       final[i] = p[width * across];
-      const std::int32_t low = p[-across] + p[-2 * across];
-      const std::int32_t high = p[(width + 1) * across] + p[(width + 2) * across];
       int w = 0;
       if (width == 4) {
         w = p[across] + p[2 * across] + p[3 * across];
@@ -811,10 +924,12 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
         for (int u = 1; u < width; ++u) w += p[u * across];
       }
       whole[i] = w;
-      low_sum += low;
-      low_moment += static_cast<std::int64_t>(i) * low;
-      high_sum += high;
-      high_moment += static_cast<std::int64_t>(i) * high;
+      const double w0 = u0 + 0.5 - (t[i] - h);
+      const double w1 = std::clamp(t[i] + h - (end[i] - 0.5), 0.0, 1.0);
+      const int far_low = p[-2 * across];
+      const int far_high = p[(width + 2) * across];
+      sides.add_pairs(i, p[-across] + far_low, p[(width + 1) * across] + far_high);
+      sides.add_parts(i, region_part(p[0], far_low, w0), region_part(final[i], far_high, w1));
     }
   }
   packed_[e] = packed;
@@ -855,23 +970,29 @@ bool EdgePass::inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_h
       outside[q] = 0.0;
     }
   }
-  side_level_sums(e, count, s_lo, step, low_sum, low_moment, high_sum, high_moment, sub_sums,
-                  fea_sums);
+  side_level_sums(e, count, s_lo, step, sides, sub_sums, fea_sums);
   n = static_cast<std::size_t>(count);
   return true;
 }
 
 void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i, int j, int u0,
-                       int u1, std::int32_t* __restrict first, std::int32_t* __restrict whole,
-                       std::int32_t* __restrict final, std::int64_t& low_sum,
-                       std::int64_t& low_moment, std::int64_t& high_sum,
-                       std::int64_t& high_moment) noexcept {
+                       int u1, const double* __restrict t, std::int32_t* __restrict first,
+                       std::int32_t* __restrict whole, std::int32_t* __restrict final,
+                       SideSums& sides) const noexcept {
   const auto row = [&](int u) { return origin + u * across; };
+  const std::uint8_t* b1 = row(u0 - 1);
+  const std::uint8_t* b2 = row(u0 - 2);
+  const std::uint8_t* a1 = row(u1 + 1);
+  const std::uint8_t* a2 = row(u1 + 2);
+  // The end pixels' weights in column q's window (as the sums of inner_edge() have them).
+  const auto w_first = [&](int q) { return u0 + 0.5 - (t[q] - h_); };
+  const auto w_final = [&](int q) { return std::clamp(t[q] + h_ - (u1 - 0.5), 0.0, 1.0); };
+  int q = i;
 #if defined(__SSE2__)
   if (u1 - u0 <= 129) {  // 16-bit lanes hold the inner sum
     const __m128i zero = _mm_setzero_si128();
-    const auto load = [&](int u, int q) {
-      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(row(u) + q));
+    const auto load = [&](int u, int c) {
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(row(u) + c));
     };
     const auto store32 = [](std::int32_t* p, __m128i lo16, __m128i hi16) {
       const __m128i z = _mm_setzero_si128();
@@ -881,8 +1002,7 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
       _mm_storeu_si128(reinterpret_cast<__m128i*>(p + 12), _mm_unpackhi_epi16(hi16, z));
     };
     // Column indices in 16-bit lanes (count <= 32000, checked by the caller).
-    LevelPairLanes pairs(i, low_sum, low_moment, high_sum, high_moment);
-    int q = i;
+    LevelPairLanes pairs(i, sides);
     for (; q + 16 <= j; q += 16) {
       const __m128i r0 = load(u0, q);
       const __m128i r1 = load(u1, q);
@@ -892,35 +1012,30 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
         w_lo = _mm_add_epi16(w_lo, _mm_unpacklo_epi8(r, zero));
         w_hi = _mm_add_epi16(w_hi, _mm_unpackhi_epi8(r, zero));
       }
-      const __m128i b1 = load(u0 - 1, q), b2 = load(u0 - 2, q);
-      const __m128i a1 = load(u1 + 1, q), a2 = load(u1 + 2, q);
       store32(first + q, _mm_unpacklo_epi8(r0, zero), _mm_unpackhi_epi8(r0, zero));
       store32(final + q, _mm_unpacklo_epi8(r1, zero), _mm_unpackhi_epi8(r1, zero));
       store32(whole + q, w_lo, w_hi);
-      pairs.add(b1, b2, a1, a2);
+      pairs.add(load(u0 - 1, q), load(u0 - 2, q), load(u1 + 1, q), load(u1 + 2, q));
     }
     pairs.flush();
-    i = q;
+    // The level regions' fractional parts of those columns.
+    for (int c = i; c < q; ++c) {
+      sides.add_parts(c, region_part(first[c], b2[c], w_first(c)),
+                      region_part(final[c], a2[c], w_final(c)));
+    }
   }
 #endif
   const std::uint8_t* r0 = row(u0);
   const std::uint8_t* r1 = row(u1);
-  const std::uint8_t* b1 = row(u0 - 1);
-  const std::uint8_t* b2 = row(u0 - 2);
-  const std::uint8_t* a1 = row(u1 + 1);
-  const std::uint8_t* a2 = row(u1 + 2);
-  for (int q = i; q < j; ++q) {
+  for (; q < j; ++q) {
     first[q] = r0[q];
     final[q] = r1[q];
     std::int32_t w = 0;
     for (int u = u0 + 1; u < u1; ++u) w += row(u)[q];
     whole[q] = w;
-    const std::int32_t low = b1[q] + b2[q];
-    const std::int32_t high = a1[q] + a2[q];
-    low_sum += low;
-    low_moment += static_cast<std::int64_t>(q) * low;
-    high_sum += high;
-    high_moment += static_cast<std::int64_t>(q) * high;
+    sides.add_pairs(q, b1[q] + b2[q], a1[q] + a2[q]);
+    sides.add_parts(q, region_part(r0[q], b2[q], w_first(q)),
+                    region_part(r1[q], a2[q], w_final(q)));
   }
 }
 

@@ -4,16 +4,23 @@
 //
 // For each edge, the windows [t - h, t + h] are centred on the given line t(s) along the straight
 // length between the corners (corner margin excluded), every `step` px; the substrate and feature
-// levels come from the two pixels just beyond the window on each side, fitted as lines along the
-// edge (vignetting); each profile gives the area edge position (subpixel_edge.hpp) and
+// levels come from the 2 px just beyond each end of the window, [t - h - 2, t - h] and
+// [t + h, t + h + 2] (the window's end pixels' remaining parts included), fitted as lines along
+// the edge (vignetting); each profile gives the area edge position (subpixel_edge.hpp) and
 // fit_edge_line() the new line. An edge without level samples of its own (at the image border)
 // borrows those of the perpendicular pair.
 //
+// The level regions are at the same distance from t on both sides, wherever t falls on the pixel
+// grid. Whole pixels just beyond the window would not be: their distances from t differ by up to
+// a pixel with t's phase, and with a blur's tails reaching them the levels' midpoint moved with
+// it (at a blur of σ 1.5 px, 0.03 to 0.05 px on the edge, the same on a feature's top and bottom
+// edges, whose phases nearly agree).
+//
 // Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
 // with the sums of the general path but none of its per-pixel checks. A top or bottom edge is
-// read a row at a time, 16 columns per SSE2 vector where the target has it; the grey levels are
-// summed in integers (exact in any order), and the positions are computed two lanes at a time
-// together with the first least-squares sums of the line fit.
+// read a row at a time, 16 columns per SSE2 vector where the target has it; the windows' grey
+// levels are summed in integers (exact in any order), and the positions are computed two lanes at
+// a time together with the first least-squares sums of the line fit.
 //
 // Real-time contract: noexcept, no allocation (the scratch is the caller's).
 #pragma once
@@ -49,18 +56,44 @@ inline std::array<Vec2, 4> corners_of(const EdgeLine* l) noexcept {  // TL, TR, 
           intersect(l[kBottom], l[kLeft]), intersect(l[kBottom], l[kRight])};
 }
 
-// Linear regression sums of a grey level along an edge, in integers (positions and grey levels
-// are integers): exact in any order.
+// The level samples of an edge's profiles i on its two sides: Σ v and Σ i·v, each v the grey sum
+// of a 2 px level region, as the pair of whole pixels two and one beyond a window end pixel
+// (integers: exact in any order) plus the region's fractional part (region_part()).
+struct SideSums {
+  std::int64_t low = 0, low_moment = 0, high = 0, high_moment = 0;
+  double low_part = 0.0, low_part_moment = 0.0, high_part = 0.0, high_part_moment = 0.0;
+  void add_pairs(int i, int low_pair, int high_pair) noexcept {
+    low += low_pair;
+    low_moment += static_cast<std::int64_t>(i) * low_pair;
+    high += high_pair;
+    high_moment += static_cast<std::int64_t>(i) * high_pair;
+  }
+  void add_parts(int i, double low_v, double high_v) noexcept {
+    low_part += low_v;
+    low_part_moment += i * low_v;
+    high_part += high_v;
+    high_part_moment += i * high_v;
+  }
+};
+
+// The fractional part of the level region beyond a window end pixel `end` of weight `w` in the
+// window, `far` the pixel two beyond it: the region [end of window, + 2 px] takes the end pixel's
+// remaining 1 - w, the next pixel whole and w of `far`, i.e. the pair (next + far) plus this.
+inline double region_part(double end, double far, double w) noexcept {
+  return (1.0 - w) * (end - far);
+}
+
+// Linear regression sums of a grey level along an edge (positions in integers).
 struct LevelSums {
-  std::int64_t n = 0, s = 0, ss = 0, v = 0, sv = 0;
-  void add(int at, int value) noexcept { add_pair_of(1, at, value); }
-  void add_pair_of(int count, int at, int value_sum) noexcept {
+  std::int64_t n = 0, s = 0, ss = 0;
+  double v = 0.0, sv = 0.0;
+  void add_pair_of(int count, int at, double value_sum) noexcept {
     const std::int64_t a = at;
     n += count;
     s += count * a;
     ss += count * a * a;
     v += value_sum;
-    sv += a * value_sum;
+    sv += static_cast<double>(a) * value_sum;
   }
   // The level along the edge: linear when the samples span enough of it (their variance in s at
   // least `min_var`), else their mean.
@@ -75,10 +108,10 @@ struct LevelSums {
   [[nodiscard]] Line line(bool linear, double min_var) const noexcept {
     const double dn = static_cast<double>(n);
     const double ms = static_cast<double>(s) / dn;
-    const double mv = static_cast<double>(v) / dn;
+    const double mv = v / dn;
     const double var = static_cast<double>(ss) / dn - ms * ms;
     if (!linear || n < 8 || var < min_var) return {ms, mv, 0.0};
-    return {ms, mv, (static_cast<double>(sv) / dn - ms * mv) / var};
+    return {ms, mv, (sv / dn - ms * mv) / var};
   }
 };
 
@@ -124,7 +157,7 @@ class EdgePass {
  private:
   // The fast path: a top or bottom edge, every column, windows of a whole number m of pixels and
   // every window and level pixel inside the image. Its window runs (columns with the same rows)
-  // are found by bisection on the monotonic window start; its level pairs are summed 16 columns
+  // are found by bisection on the monotonic window start; its level regions are summed 16 columns
   // at a time; then each column's position relative to its window centre, d = t' - t, comes
   // from 16-bit pixel sums in 4-lane floats (|d| is a few px: float keeps it to ~1e-6 px), and
   // the robust line is fitted to d (robust_fit(), the rules of fit_edge_line()) and added to the
@@ -171,13 +204,12 @@ class EdgePass {
   bool inner_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step, std::size_t& n,
                   LevelSums& sub_sums, LevelSums& fea_sums) noexcept;
 
-  // Columns i .. j - 1 of a top or bottom edge with window rows u0 .. u1: the window's first,
-  // inner and final pixels, and the level pairs' sums and moments Σ i·pair.
-  static void columns(const std::uint8_t* origin, std::ptrdiff_t across, int i, int j, int u0,
-                      int u1, std::int32_t* __restrict first, std::int32_t* __restrict whole,
-                      std::int32_t* __restrict final, std::int64_t& low_sum,
-                      std::int64_t& low_moment, std::int64_t& high_sum,
-                      std::int64_t& high_moment) noexcept;
+  // Columns i .. j - 1 of a top or bottom edge with window rows u0 .. u1 (window centres t): the
+  // window's first, inner and final pixels, and the level regions' sums.
+  void columns(const std::uint8_t* origin, std::ptrdiff_t across, int i, int j, int u0, int u1,
+               const double* __restrict t, std::int32_t* __restrict first,
+               std::int32_t* __restrict whole, std::int32_t* __restrict final,
+               SideSums& sides) const noexcept;
 
   // The positions of an inner edge with a whole-pixel window (g0, g1, bias), two at a time, and
   // the sums of the fit's first least-squares pass relative to the first point.

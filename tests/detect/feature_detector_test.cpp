@@ -93,6 +93,38 @@ TEST(FeatureDetector, EdgeFitStaysAccurateOverRandomSubpixelPositions) {
   EXPECT_LT(std::sqrt(sum_sq / n), 0.02);
 }
 
+// With a blur whose tails reach beyond the windows, the levels must be taken at the same distance
+// from the edge on both sides whatever its phase on the pixel grid: the two whole pixels beyond
+// each window end gave 0.03 px RMS at σ 1.5 px (the same bias on a feature's top and bottom edges).
+TEST(FeatureDetector, EdgeFitStaysAccurateUnderAHeavyBlur) {
+  sim::SceneConfig scene;
+  scene.optics.blur_sigma_px = 1.5;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  Xoshiro256pp rng(77);
+  double sum_sq = 0.0;
+  int n = 0;
+  for (int p = 0; p < 20; ++p) {
+    const Vec2 stage{rng.uniform(0, 240), rng.uniform(0, 115)};
+    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(p), image.view()),
+              sim::RenderStatus::ok);
+    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    for (const auto& f : ws.features()) {
+      double best = 1e9;
+      for (const auto& t : simulator->truth())
+        best = std::min(best, norm(f.centre_px - t.centre_px));
+      ASSERT_LT(best, 0.1) << "stage " << stage.x << ", " << stage.y;
+      sum_sq += best * best;
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 150);
+  EXPECT_LT(std::sqrt(sum_sq / n), 0.02);
+}
+
 TEST(FeatureDetector, PaperMethodFindsEveryFeatureToItsPixelAccurateBox) {
   const Rendered r = render(sim::SceneConfig{}, {31.0, 7.0});
   const DetectorConfig config = with_method(Method::paper);
