@@ -85,9 +85,12 @@ enum { kTop = 0, kBottom = 1, kLeft = 2, kRight = 3 };
 using pass::profile;
 
 // A corner shift of the dense pass beyond which its windows are re-centred and it runs again.
-// Measured with detect_accuracy: 0.1 px keeps every scene's figures of the sparse re-centring
-// pass (0.25 px already lets the vignetting RMS grow by 1e-4 px).
-constexpr double kRecentrePx = 0.1;
+// Measured with detect_accuracy: at 0.2 px the noisy scenes' RMS is 2e-4 to 5e-4 px lower than at
+// 0.1 px (a second pass, centred on the first's line, centres its windows on that line's noise)
+// and the vignetting RMS 2e-4 px higher; a frame takes 8 % less time (a second pass for 15 % of
+// the default scene's features at random positions, not 56 %). At 0.3 px the vignetting RMS grows
+// by 4e-4 px.
+constexpr double kRecentrePx = 0.2;
 
 struct FeatureFit {
   std::array<EdgeLine, 4> lines;
