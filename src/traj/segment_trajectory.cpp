@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -14,13 +15,16 @@ namespace {
 
 Error check_segments(std::span<const ViaPoint> points, const ViaPointSource& from, bool cubic) {
   Error errors;
-  if (auto valid = validate_via_points(points, from); !valid) errors.merge(valid.error());
+  if (auto valid = validate_via_points(points, from, std::numeric_limits<std::size_t>::max());
+      !valid) {
+    errors.merge(valid.error());
+  }
   const std::string prefix = from.source.empty() ? "" : std::string(from.source) + ": ";
   if (points.size() == 1) errors.add(prefix + "via points: segments need at least two points");
-  if (points.size() > SegmentTrajectory::kMaxSegments + 1) {
+  if (points.size() > SegmentTrajectory::kMaxPoints) {
     errors.add(prefix + "via points: " + std::to_string(points.size()) +
                " points exceed the supported maximum of " +
-               std::to_string(SegmentTrajectory::kMaxSegments + 1) + " for segments");
+               std::to_string(SegmentTrajectory::kMaxPoints) + " for segments");
   }
   for (std::size_t k = 0; k < points.size(); ++k) {
     if (!points[k].v) {
@@ -42,6 +46,8 @@ Expected<SegmentTrajectory> SegmentTrajectory::cubic(std::span<const ViaPoint> p
   if (Error errors = check_segments(points, from, true); !errors.empty()) return errors;
   SegmentTrajectory traj;
   traj.n_segments_ = points.size() - 1;
+  traj.t_.resize(points.size());
+  traj.c_.resize(traj.n_segments_);
   for (std::size_t k = 0; k < points.size(); ++k) traj.t_[k] = points[k].t_s;
   for (std::size_t k = 0; k < traj.n_segments_; ++k) {
     const double T = points[k + 1].t_s - points[k].t_s;
@@ -96,6 +102,8 @@ Expected<SegmentTrajectory> SegmentTrajectory::quintic(std::span<const ViaPoint>
   }
   SegmentTrajectory traj;
   traj.n_segments_ = segments;
+  traj.t_.resize(n);
+  traj.c_.resize(segments);
   for (std::size_t k = 0; k < n; ++k) traj.t_[k] = points[k].t_s;
   for (std::size_t k = 0; k < segments; ++k) {
     const double d = points[k + 1].q - points[k].q;

@@ -33,7 +33,8 @@ std::string via_point_label(std::size_t k, const ViaPointSource& from) {
   return label + "via point " + std::to_string(k);
 }
 
-Expected<void> validate_via_points(std::span<const ViaPoint> points, const ViaPointSource& from) {
+Expected<void> validate_via_points(std::span<const ViaPoint> points, const ViaPointSource& from,
+                                   std::size_t max_conditions) {
   Error errors;
   if (points.empty()) {
     errors.add(prefix(from) + "via points: none given: at least one is needed");
@@ -64,11 +65,12 @@ Expected<void> validate_via_points(std::span<const ViaPoint> points, const ViaPo
                " to " + io::format_number(points.back().t_s) + " overflows a double");
   }
   const std::size_t conditions = count_constraints(points);
-  if (conditions > kMaxConstraints) {
+  if (conditions > max_conditions) {
     errors.add(prefix(from) + "via points: " + std::to_string(conditions) +
-               " conditions (positions, velocities and accelerations) exceed the supported "
-               "maximum of " +
-               std::to_string(kMaxConstraints) + " (degree " + std::to_string(kMaxDegree) + ")");
+               " conditions (positions, velocities and accelerations) exceed the single "
+               "polynomial's maximum of " +
+               std::to_string(max_conditions) + " (degree " + std::to_string(max_conditions - 1) +
+               "; the piecewise methods, segments and quintic, take any number)");
   }
   return to_expected(std::move(errors));
 }

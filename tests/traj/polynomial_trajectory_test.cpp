@@ -294,7 +294,8 @@ TEST(PolynomialTrajectory, ReportsTooManyConstraintsWithTheMaximum) {
   ASSERT_FALSE(traj);
   EXPECT_EQ(traj.error().what(),
             "via points: 66 conditions (positions, velocities and accelerations) exceed the "
-            "supported maximum of 64 (degree 63)");
+            "single polynomial's maximum of 64 (degree 63; the piecewise methods, segments and "
+            "quintic, take any number)");
   PolynomialTrajectory rt;
   EXPECT_EQ(rt.solve(points).status, SolveStatus::kTooManyConstraints);
 }

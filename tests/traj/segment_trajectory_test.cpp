@@ -41,6 +41,26 @@ TEST(SegmentTrajectory, CubicsMeetPositionsAndVelocitiesOnRandomInputs) {
   }
 }
 
+// A long path (a wafer row's hundreds of dies) is beyond one polynomial's 64 conditions, not
+// beyond the piecewise methods.
+TEST(SegmentTrajectory, TakeMorePointsThanOnePolynomialCan) {
+  Xoshiro256pp rng(13);
+  const auto points = random_points(rng, 500, true);
+  ASSERT_GT(count_constraints(points), kMaxConstraints);
+  auto cubic = SegmentTrajectory::cubic(random_points(rng, 500, false));
+  ASSERT_TRUE(cubic) << cubic.error().what();
+  EXPECT_EQ(cubic->segments(), 499u);
+  auto quintic = SegmentTrajectory::quintic(points);
+  ASSERT_TRUE(quintic) << quintic.error().what();
+  for (const auto& p : points) {
+    const State s = quintic->at(p.t_s);
+    ASSERT_NEAR(s.q, p.q, 1e-9 * std::max(1.0, std::abs(p.q)));
+    ASSERT_NEAR(s.v, *p.v, 1e-6);
+    if (p.a) ASSERT_NEAR(s.a, *p.a, 1e-6);
+  }
+  EXPECT_LT(quintic->max_acceleration_step(), 1e-6);
+}
+
 TEST(SegmentTrajectory, QuinticsAreContinuousInAccelerationAndJerk) {
   const std::uint64_t seed = 12;
   std::printf("seed %llu\n", static_cast<unsigned long long>(seed));

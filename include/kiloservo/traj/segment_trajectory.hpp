@@ -10,12 +10,14 @@
 //     tridiagonal solve. Continuous in q, v and a.
 // Every point needs a velocity. Each segment is held as a quintic (or cubic) in the local time
 // u = (t − t_k)/(t_{k+1} − t_k) ∈ [0, 1], where monomials are well conditioned.
-// Real-time contract: fixed capacity (kMaxSegments), at() is noexcept and allocates nothing.
+// Any number of points up to kMaxPoints (the segments are allocated by cubic() and quintic(), at
+// set-up). Real-time contract: at() is noexcept and allocates nothing.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <span>
+#include <vector>
 
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/traj/state.hpp"
@@ -25,7 +27,7 @@ namespace kiloservo::traj {
 
 class SegmentTrajectory {
  public:
-  static constexpr std::size_t kMaxSegments = kMaxConstraints - 1;
+  static constexpr std::size_t kMaxPoints = 1'000'000;
 
   static Expected<SegmentTrajectory> cubic(std::span<const ViaPoint> points,
                                            const ViaPointSource& from = {});
@@ -44,8 +46,8 @@ class SegmentTrajectory {
  private:
   SegmentTrajectory() = default;
   [[nodiscard]] State at_segment(std::size_t k, double t_s) const noexcept;
-  std::array<double, kMaxSegments + 1> t_{};             // breakpoints
-  std::array<std::array<double, 6>, kMaxSegments> c_{};  // coefficients in u, lowest first
+  std::vector<double> t_;                 // breakpoints
+  std::vector<std::array<double, 6>> c_;  // coefficients in u, lowest first
   std::size_t n_segments_ = 0;
 };
 

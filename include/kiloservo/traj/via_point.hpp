@@ -18,8 +18,9 @@
 
 namespace kiloservo::traj {
 
-// Capacity of every trajectory object (fixed, so the per-frame path never allocates): at most
-// kMaxConstraints conditions (positions + velocities + accelerations), i.e. degree ≤ kMaxDegree.
+// Capacity of the single polynomial and the re-planner (fixed, so the per-frame path never
+// allocates): at most kMaxConstraints conditions (positions + velocities + accelerations), i.e.
+// degree ≤ kMaxDegree.
 inline constexpr std::size_t kMaxConstraints = 64;
 inline constexpr std::size_t kMaxDegree = kMaxConstraints - 1;
 
@@ -40,11 +41,13 @@ struct ViaPointSource {
   std::span<const std::size_t> lines{};
 };
 
-// Checks what every method needs: at least one point, finite values, strictly increasing times
-// and at most kMaxConstraints conditions. Singularity is the solver's to find (it depends on the
+// Checks what every method needs: at least one point, finite values and strictly increasing
+// times; and at most `max_conditions` conditions (the single polynomial's kMaxConstraints; the
+// piecewise methods have no such limit). Singularity is the solver's to find (it depends on the
 // method); PolynomialTrajectory::create() reports it in the same style.
 Expected<void> validate_via_points(std::span<const ViaPoint> points,
-                                   const ViaPointSource& from = {});
+                                   const ViaPointSource& from = {},
+                                   std::size_t max_conditions = kMaxConstraints);
 
 // The message prefix for point k: "[source:][line: ]via point k".
 [[nodiscard]] std::string via_point_label(std::size_t k, const ViaPointSource& from);
