@@ -43,7 +43,9 @@ Command add_plan_command(CLI::App& parent) {
             options.plot_path = args->plot;
             auto out = traj::run_plan(options);
             if (!out) return report("plan", out.error());
-            std::cout << *out;
+            std::cout << out->csv;
+            for (const auto& warning : out->warnings)
+              std::cerr << "kiloservo plan: " << warning << '\n';
             return 0;
           }};
 }

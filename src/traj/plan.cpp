@@ -4,6 +4,8 @@
 #include <charconv>
 #include <cmath>
 #include <functional>
+#include <optional>
+#include <span>
 #include <string>
 
 #include "kiloservo/io/config_schema.hpp"
@@ -168,9 +170,40 @@ Expected<void> plot_trajectory(const std::string& path, const std::function<Stat
   return io::write_line_plot(path, plot);
 }
 
+// The single polynomial's swing (see kSwingRatio): its peak speed, 32 samples an interval, against
+// the fastest chord and given velocity; empty when within the ratio.
+std::optional<std::string> swing_warning(const PolynomialTrajectory& traj,
+                                         std::span<const ViaPoint> points) {
+  double reference = 0.0;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    if (points[k].v) reference = std::max(reference, std::abs(*points[k].v));
+    if (k > 0) {
+      reference = std::max(reference, std::abs((points[k].q - points[k - 1].q) /
+                                               (points[k].t_s - points[k - 1].t_s)));
+    }
+  }
+  double peak = 0.0, peak_t = points.front().t_s;
+  constexpr int kPerInterval = 32;
+  for (std::size_t k = 0; k + 1 < points.size(); ++k) {
+    for (int i = 0; i < kPerInterval; ++i) {
+      const double t = points[k].t_s + (points[k + 1].t_s - points[k].t_s) * i / kPerInterval;
+      if (const double v = std::abs(traj.at(t).v); v > peak) {
+        peak = v;
+        peak_t = t;
+      }
+    }
+  }
+  if (!(peak > kSwingRatio * reference) || reference == 0.0) return std::nullopt;
+  return "warning: the single polynomial (degree " + std::to_string(traj.degree()) +
+         ") swings between the via points: its speed reaches " + number(peak) +
+         " um/s at t = " + number(peak_t) + " s, " + number(std::round(peak / reference)) +
+         " times the fastest chord or given velocity (" + number(reference) +
+         " um/s); --method quintic stays with the points";
+}
+
 }  // namespace
 
-Expected<std::string> run_plan(std::string_view csv_text, const PlanOptions& options) {
+Expected<PlanResult> run_plan(std::string_view csv_text, const PlanOptions& options) {
   const std::string source = options.points_path.empty() ? "<input>" : options.points_path;
   auto table = io::parse_csv(csv_text, source);
   if (!table) return table.error();
@@ -182,11 +215,13 @@ Expected<std::string> run_plan(std::string_view csv_text, const PlanOptions& opt
   std::function<State(double)> at;
   const char* method_name = "single polynomial";
   Error errors;
+  PlanResult result;
   if (options.method == PlanMethod::kSingle) {
     auto traj = PolynomialTrajectory::create(points, from);
     if (traj) {
       at = [t = *traj](double time) { return t.at(time); };
       method_name = "single polynomial";
+      if (auto warning = swing_warning(*traj, points)) result.warnings.push_back(*warning);
     } else {
       errors.merge(traj.error());
     }
@@ -208,7 +243,8 @@ Expected<std::string> run_plan(std::string_view csv_text, const PlanOptions& opt
   if (!times) errors.merge(times.error());
   if (!errors.empty()) return errors;
 
-  std::string out = "t,position,velocity,acceleration,jerk\n";
+  std::string& out = result.csv;
+  out = "t,position,velocity,acceleration,jerk\n";
   out.reserve(out.size() + times->size() * 96);
   for (double t : *times) {
     const State s = at(t);
@@ -220,10 +256,10 @@ Expected<std::string> run_plan(std::string_view csv_text, const PlanOptions& opt
       return plotted.error();
     }
   }
-  return out;
+  return result;
 }
 
-Expected<std::string> run_plan(const PlanOptions& options) {
+Expected<PlanResult> run_plan(const PlanOptions& options) {
   auto bytes = io::read_file_bytes(options.points_path);
   if (!bytes) return bytes.error();
   return run_plan(std::string_view(reinterpret_cast<const char*>(bytes->data()), bytes->size()),

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -30,11 +31,11 @@ TEST(Plan, SamplesTheTrajectoryAtTheRequestedTimes) {
   options.at_s = {0.0, 1.0, 2.5};
   auto out = run_plan(kPoints, options);
   ASSERT_TRUE(out) << out.error().what();
-  const auto l = lines(*out);
+  const auto l = lines(out->csv);
   ASSERT_EQ(l.size(), 4U);
   EXPECT_EQ(l[0], "t,position,velocity,acceleration,jerk");
   EXPECT_EQ(l[1].substr(0, 8), "0,0,240,");
-  auto table = io::parse_csv(*out, "out");
+  auto table = io::parse_csv(out->csv, "out");
   ASSERT_TRUE(table);
   EXPECT_NEAR(*table->rows[1].cells[1], 250.0, 1e-9);
   EXPECT_NEAR(*table->rows[1].cells[2], 240.0, 1e-9);
@@ -43,10 +44,11 @@ TEST(Plan, SamplesTheTrajectoryAtTheRequestedTimes) {
 TEST(Plan, DefaultRateIsOneKilohertzOverTheSpan) {
   auto out = run_plan(kPoints, PlanOptions{});
   ASSERT_TRUE(out);
-  EXPECT_EQ(lines(*out).size(), 1U + 3001U);
+  EXPECT_EQ(lines(out->csv).size(), 1U + 3001U);
+  EXPECT_TRUE(out->warnings.empty());
   PlanOptions options;
   options.rate_hz = 2.0;
-  EXPECT_EQ(lines(*run_plan(kPoints, options)).size(), 1U + 7U);
+  EXPECT_EQ(lines(run_plan(kPoints, options)->csv).size(), 1U + 7U);
 }
 
 TEST(Plan, SegmentsAndQuinticMeetTheVelocities) {
@@ -56,7 +58,7 @@ TEST(Plan, SegmentsAndQuinticMeetTheVelocities) {
     options.at_s = {1.0, 2.0};
     auto out = run_plan(kPoints, options);
     ASSERT_TRUE(out) << out.error().what();
-    auto table = io::parse_csv(*out, "out");
+    auto table = io::parse_csv(out->csv, "out");
     ASSERT_TRUE(table);
     EXPECT_NEAR(*table->rows[0].cells[2], 240.0, 1e-9);
     EXPECT_NEAR(*table->rows[1].cells[1], 470.0, 1e-9);
@@ -66,6 +68,32 @@ TEST(Plan, SegmentsAndQuinticMeetTheVelocities) {
 TEST(Plan, EmptyCellLeavesTheDerivativeFree) {
   auto out = run_plan("t,position,velocity,acceleration\n0,0,1,\n1,1,,\n2,4,,2\n", {});
   ASSERT_TRUE(out) << out.error().what();
+}
+
+// Thirty unevenly spaced points near constant speed (placement errors of a few µm): the degree-59
+// polynomial meets them all and swings by orders of magnitude between them; quintic segments do
+// not.
+TEST(Plan, WarnsWhenTheSinglePolynomialSwingsBetweenItsPoints) {
+  std::string csv = "t,position,velocity\n";
+  double t = 0.0;
+  for (int k = 0; k < 30; ++k) {
+    csv += std::to_string(t) + "," + std::to_string(20000.0 * t + 3.0 * std::sin(k)) + ",20000\n";
+    t += k % 3 == 0 ? 0.004 : 0.013;
+  }
+  PlanOptions options;
+  options.at_s = {0.0};
+  auto single = run_plan(csv, options);
+  ASSERT_TRUE(single) << single.error().what();
+  ASSERT_EQ(single->warnings.size(), 1U);
+  EXPECT_NE(single->warnings[0].find("swings between the via points"), std::string::npos)
+      << single->warnings[0];
+  options.method = PlanMethod::kQuintic;
+  auto quintic = run_plan(csv, options);
+  ASSERT_TRUE(quintic) << quintic.error().what();
+  EXPECT_TRUE(quintic->warnings.empty());
+  // Evenly spaced and few, the polynomial stays with its points: no warning.
+  options.method = PlanMethod::kSingle;
+  EXPECT_TRUE(run_plan(kPoints, options)->warnings.empty());
 }
 
 TEST(Plan, ReportsEveryViolationWithFileAndLine) {

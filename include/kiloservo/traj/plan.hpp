@@ -8,7 +8,8 @@
 // trajectory (`single`: the one polynomial; `segments`: two-point cubics; `quintic`: piecewise
 // quintics with continuous acceleration) and returns the CSV text
 // t,position,velocity,acceleration,jerk at the requested times. A plot, if asked for, is written
-// atomically and only after everything else succeeded. Set-up code: it allocates.
+// atomically and only after everything else succeeded; a single polynomial that swings far
+// between its points gets a warning (kSwingRatio). Set-up code: it allocates.
 #pragma once
 
 #include <optional>
@@ -46,9 +47,21 @@ struct CsvViaPoints {
 // Via points from a parsed table; `source` names it in messages.
 Expected<CsvViaPoints> via_points_from_csv(const io::CsvTable& table, std::string_view source);
 
+struct PlanResult {
+  std::string csv;                    // t,position,velocity,acceleration,jerk
+  std::vector<std::string> warnings;  // one line each, for the terminal
+};
+
+// The single polynomial through many points, or unevenly spaced ones, may meet every point and
+// swing far between them (Runge's phenomenon: the conditions are met, the path is not one a
+// stage can follow). Its peak speed over the span is compared with the fastest chord between
+// consecutive points and the fastest velocity given; beyond kSwingRatio times that, a warning.
+// (A rest-to-rest quintic peaks at 1.875 times its chord.)
+inline constexpr double kSwingRatio = 3.0;
+
 // The whole command over an already-read CSV text (testable without files, except the plot).
-Expected<std::string> run_plan(std::string_view csv_text, const PlanOptions& options);
+Expected<PlanResult> run_plan(std::string_view csv_text, const PlanOptions& options);
 // Reads options.points_path, then as above.
-Expected<std::string> run_plan(const PlanOptions& options);
+Expected<PlanResult> run_plan(const PlanOptions& options);
 
 }  // namespace kiloservo::traj
