@@ -69,6 +69,12 @@ int run_detect(const DetectOptions& o) {
     if (status != detect::DetectStatus::ok) {
       std::cerr << "kiloservo detect: " << o.images[i] << ": " << detect::to_string(status) << '\n';
     }
+    if (workspace.failed_fits() > 0) {
+      std::cerr << "kiloservo detect: " << o.images[i] << ": " << workspace.failed_fits()
+                << " blob(s) passed the size gates but their edges could not be fitted (too "
+                   "short, or too close to the image border or a neighbour for the edge "
+                   "windows): not reported\n";
+    }
     results.push_back({o.images[i],
                        status,
                        workspace.threshold(),

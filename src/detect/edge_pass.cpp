@@ -230,8 +230,10 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   for (std::size_t e = 0; e < 4; ++e) {
     if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
     const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
-    const double lo_end = std::clamp(ends[e][0] + m_, -1.0, limit + 1.0);
-    const double hi_end = std::clamp(ends[e][1] - m_, -1.0, limit + 1.0);
+    // The corner margin, but at most a quarter of the edge: a small feature keeps half its edges.
+    const double margin = std::min(m_, 0.25 * std::abs(ends[e][1] - ends[e][0]));
+    const double lo_end = std::clamp(ends[e][0] + margin, -1.0, limit + 1.0);
+    const double hi_end = std::clamp(ends[e][1] - margin, -1.0, limit + 1.0);
     // ceil and floor of values clamped to the image (floor_int(), no library call).
     const int s_lo = std::max(-floor_int(-lo_end), 0);
     const int s_hi = std::min(floor_int(hi_end), limit);

@@ -156,7 +156,11 @@ class EdgeFitter {
     const bool near_border = box.x < reach_ || box.y < reach_ ||
                              box.x + box.width + reach_ > image_.width() ||
                              box.y + box.height + reach_ > image_.height();
-    if (near_border) return refine(fit, 3, false) && refine(fit, 1, true);
+    if (near_border) {
+      // Every third profile, or fewer apart on a small feature (at least 3 points an edge).
+      const int sparse = std::clamp(std::min(box.width, box.height) / 8, 1, 3);
+      return refine(fit, sparse, false) && refine(fit, 1, true);
+    }
     const std::array<Vec2, 4> before = corners_of(fit);
     if (!refine(fit, 1, true)) return false;
     const std::array<Vec2, 4> after = corners_of(fit);

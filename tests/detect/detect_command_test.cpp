@@ -38,6 +38,23 @@ TEST_F(DetectCommand, WritesAnOverlayAndJson) {
   EXPECT_TRUE(fs::exists(dir_ / "overlay.png"));
 }
 
+// Blobs of 4 x 4 px pass the size gates, but their edges are too short for the edge windows: not
+// reported, and said so (an empty list alone would look like an image without features).
+TEST_F(DetectCommand, SaysWhenBlobsCouldNotBeFitted) {
+  const std::string config = (dir_ / "tiny.toml").string();
+  std::ofstream(config) << "[camera]\nwidth_px = 200\nheight_px = 100\n[pattern]\n"
+                           "feature_width_um = 12.32\nfeature_height_um = 12.32\n"
+                           "pitch_x_um = 43.12\npitch_y_um = 43.12\n";
+  const std::string image = (dir_ / "tiny.png").string();
+  ASSERT_EQ(run("render --config " + config + " --out " + image).status, 0);
+  const CommandResult r = run("detect " + image);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out, "image,index,x,y,width,height,quality\n");
+  EXPECT_NE(r.err.find("passed the size gates but their edges could not be fitted"),
+            std::string::npos)
+      << r.err;
+}
+
 TEST_F(DetectCommand, RejectsANonImageFileWithOneLineAndExitTwo) {
   const fs::path bogus = dir_ / "notes.png";
   std::ofstream(bogus) << "not an image\n";

@@ -266,6 +266,37 @@ TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
   }
 }
 
+// Features of 8 x 8 px: the corner margin (3 px a side) would leave 2 px of each edge, too few
+// points for a line; it is capped at a quarter of the edge.
+TEST(FeatureDetector, FindsSmallFeatures) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 200;
+  scene.camera.height_px = 100;
+  scene.pattern.feature_width_um = scene.pattern.feature_height_um = 8 * 3.08;
+  scene.pattern.pitch_x_um = scene.pattern.pitch_y_um = 14 * 3.08;
+  const Rendered r = render(scene, {5.0, 3.0});
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_EQ(ws.failed_fits(), 0);
+  double sum_sq = 0.0;
+  int n = 0;
+  for (const auto& t : r.truth) {
+    // 4 px from the centre to an edge, and 2 px of blur beyond it inside the image.
+    const Vec2 c = t.centre_px;
+    if (c.x < 5.5 || c.y < 5.5 || c.x > r.image.width() - 6.5 || c.y > r.image.height() - 6.5) {
+      continue;
+    }
+    double best = 1e9;
+    for (const auto& f : ws.features()) best = std::min(best, norm(f.centre_px - c));
+    EXPECT_LT(best, 0.08) << "the feature at " << c.x << ", " << c.y;
+    sum_sq += best * best;
+    ++n;
+  }
+  ASSERT_GT(n, 60);
+  EXPECT_LT(std::sqrt(sum_sq / n), 0.03);
+}
+
 TEST(FeatureDetector, RejectsDustAndMergedFeatures) {
   Rendered r = render(sim::SceneConfig{});
   const GrayView v = r.image.view();
