@@ -183,6 +183,13 @@ int main(int argc, char** argv) {
   calibration_case("Full frames, one stage position", vga3, {stages[0]});
   const sim::SceneConfig strip;
   calibration_case("The default strip", strip, {{0, 0}, {37, 3}, {-91, -4}});
+  // The strip's y scale rests on its two rows, 37 px apart: an edge error of 0.002 px that depends
+  // on the edges' phase on the pixel grid is 50 ppm there, and three frames hold three phases.
+  // Twelve positions spread over a pitch in x and over the ±6 µm in y where both rows are
+  // complete sample the phases.
+  std::vector<Vec2> spread;
+  for (int k = 0; k < 12; ++k) spread.push_back({rng.uniform(-120, 120), rng.uniform(-6, 6)});
+  calibration_case("The default strip, 12 positions", strip, spread);
 
   std::printf(
       "\n## Encoder (the default strip, 1 kHz, 100 us exposure motion blur; tracking "
