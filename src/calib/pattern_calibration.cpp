@@ -362,10 +362,13 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   if (!(k1_corner_std <= options.max_k1_corner_std_px)) {
     result.k1_estimated = false;
     result.principal_point_estimated = false;
+    const std::string why = std::isfinite(k1_corner_std)
+                                ? "its standard deviation moves the image corners by " +
+                                      num(k1_corner_std, 3) + " px (more than " +
+                                      num(options.max_k1_corner_std_px, 3) + ")"
+                                : "these images cannot tell it from the other parameters";
     result.warnings.push_back("k1 is not observable from these images (" + view_size +
-                              " px): its standard deviation moves the image corners by " +
-                              num(k1_corner_std, 3) + " px (more than " +
-                              num(options.max_k1_corner_std_px, 3) + "): held at 0");
+                              " px): " + why + ": held at 0");
     result.warnings.push_back(
         "the principal point is not observable without distortion: held at the image centre (" +
         num(linear.principal_point_px.x) + ", " + num(linear.principal_point_px.y) + ")");
