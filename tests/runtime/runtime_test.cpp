@@ -168,6 +168,16 @@ TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) 
   EXPECT_LT(norm(v), 10.0);
 }
 
+// Stalls the camera once it has served `frames` frames (servoing by then: the warm-up is 20), or
+// after 5 s: counted from the stream, not from the set-up, whose time varies.
+void stall_after_frames(camera::VirtualCamera& vc, std::uint64_t frames, double seconds) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (vc.frames_rendered() < frames && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  vc.stall_for(seconds);
+}
+
 // A short stall (the camera's thread held up 3 ms): braked, re-acquired, servoing again, the run
 // goes on to its end. A long one (40 ms): braked, and the position cannot be re-acquired (the
 // brake's motion is not known well enough for the lattice): a stop that says so.
@@ -178,10 +188,7 @@ TEST(Runtime, AShortCameraStallIsBrakedAndResumedALongOneStopsSafely) {
     rc.watchdog_periods = 2.5;
     Rig rig = make_rig(rc, "127.0.0.1", "KSR6");
     ASSERT_TRUE(rig.cam);
-    std::thread staller([&] {
-      std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-      rig.vc->stall_for(0.003);
-    });
+    std::thread staller([&] { stall_after_frames(*rig.vc, 1000, 0.003); });
     auto r = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
     staller.join();
     ASSERT_TRUE(r) << r.error().what();
@@ -213,10 +220,7 @@ TEST(Runtime, AShortCameraStallIsBrakedAndResumedALongOneStopsSafely) {
   RuntimeConfig rc = base_config(2.0);
   Rig rig = make_rig(rc, "127.0.0.1", "KSR7");
   ASSERT_TRUE(rig.cam);
-  std::thread staller([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-    rig.vc->stall_for(0.04);
-  });
+  std::thread staller([&] { stall_after_frames(*rig.vc, 1000, 0.04); });
   auto r2 = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
   staller.join();
   ASSERT_TRUE(r2) << r2.error().what();
