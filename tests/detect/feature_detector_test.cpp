@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -41,6 +42,40 @@ double worst_error(std::span<const Feature> found, std::span<const sim::FeatureT
   return worst;
 }
 
+// Each detection's distance to the nearest true centre, over `frames` renders of `scene` at the
+// stages stage_of(k) (noise realisation k); `boxes` (optional) gets every detection's box.
+template <class StageOf>
+std::vector<double> detection_errors(const sim::SceneConfig& scene, int frames, StageOf stage_of,
+                                     std::vector<Box>* boxes = nullptr) {
+  std::vector<double> errors;
+  auto simulator = sim::CameraSimulator::create(scene);
+  EXPECT_TRUE(simulator);
+  if (!simulator) return errors;
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  for (int k = 0; k < frames; ++k) {
+    const Vec2 stage = stage_of(k);
+    EXPECT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
+              sim::RenderStatus::ok);
+    EXPECT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    for (const auto& f : ws.features()) {
+      double best = 1e9;
+      for (const auto& t : simulator->truth())
+        best = std::min(best, norm(f.centre_px - t.centre_px));
+      errors.push_back(best);
+      if (boxes != nullptr) boxes->push_back(f.box);
+    }
+  }
+  return errors;
+}
+
+double rms(const std::vector<double>& v) {
+  double sum_sq = 0.0;
+  for (double x : v) sum_sq += x * x;
+  return v.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(v.size()));
+}
+
 DetectorConfig with_method(Method m) {
   DetectorConfig c;
   c.method = m;
@@ -63,34 +98,18 @@ TEST(FeatureDetector, EdgeFitFindsEveryCompleteFeatureOfTheDefaultSceneToAFewHun
 }
 
 TEST(FeatureDetector, EdgeFitStaysAccurateOverRandomSubpixelPositions) {
-  const std::uint64_t seed = 4242;
-  SCOPED_TRACE("seed " + std::to_string(seed));
-  Xoshiro256pp rng(seed);
-  auto simulator = sim::CameraSimulator::create(sim::SceneConfig{});
-  ASSERT_TRUE(simulator);
-  Image image(simulator->width(), simulator->height());
-  const DetectorConfig config;
-  DetectorWorkspace ws(config, image.width(), image.height());
-  double sum_sq = 0.0;
-  int n = 0;
-  for (int p = 0; p < 20; ++p) {
-    const Vec2 stage{rng.uniform(0, 240), rng.uniform(0, 115)};
-    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(p), image.view()),
-              sim::RenderStatus::ok);
-    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-    for (const auto& t : simulator->truth()) {
-      for (const auto& f : ws.features()) {
-        const double d = norm(f.centre_px - t.centre_px);
-        if (d > 1.0) continue;
-        sum_sq += d * d;
-        ++n;
-        EXPECT_LT(d, 0.1) << "stage " << stage.x << ", " << stage.y;
-      }
-    }
-    for (const auto& f : ws.features()) EXPECT_FALSE(f.box.x == 0 || f.box.y == 0);
-  }
-  ASSERT_GT(n, 150);
-  EXPECT_LT(std::sqrt(sum_sq / n), 0.02);
+  Xoshiro256pp rng(4242);
+  std::vector<Box> boxes;
+  const auto errors = detection_errors(
+      sim::SceneConfig{}, 20,
+      [&](int) {
+        return Vec2{rng.uniform(0, 240), rng.uniform(0, 115)};
+      },
+      &boxes);
+  ASSERT_GT(errors.size(), 150u);
+  for (double d : errors) EXPECT_LT(d, 0.1);
+  EXPECT_LT(rms(errors), 0.02);
+  for (const Box& b : boxes) EXPECT_FALSE(b.x == 0 || b.y == 0);
 }
 
 // With a blur whose tails reach beyond the windows, the levels must be taken at the same distance
@@ -99,30 +118,13 @@ TEST(FeatureDetector, EdgeFitStaysAccurateOverRandomSubpixelPositions) {
 TEST(FeatureDetector, EdgeFitStaysAccurateUnderAHeavyBlur) {
   sim::SceneConfig scene;
   scene.optics.blur_sigma_px = 1.5;
-  auto simulator = sim::CameraSimulator::create(scene);
-  ASSERT_TRUE(simulator);
-  Image image(simulator->width(), simulator->height());
-  const DetectorConfig config;
-  DetectorWorkspace ws(config, image.width(), image.height());
   Xoshiro256pp rng(77);
-  double sum_sq = 0.0;
-  int n = 0;
-  for (int p = 0; p < 20; ++p) {
-    const Vec2 stage{rng.uniform(0, 240), rng.uniform(0, 115)};
-    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(p), image.view()),
-              sim::RenderStatus::ok);
-    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-    for (const auto& f : ws.features()) {
-      double best = 1e9;
-      for (const auto& t : simulator->truth())
-        best = std::min(best, norm(f.centre_px - t.centre_px));
-      ASSERT_LT(best, 0.1) << "stage " << stage.x << ", " << stage.y;
-      sum_sq += best * best;
-      ++n;
-    }
-  }
-  ASSERT_GT(n, 150);
-  EXPECT_LT(std::sqrt(sum_sq / n), 0.02);
+  const auto errors = detection_errors(scene, 20, [&](int) {
+    return Vec2{rng.uniform(0, 240), rng.uniform(0, 115)};
+  });
+  ASSERT_GT(errors.size(), 150u);
+  for (double d : errors) EXPECT_LT(d, 0.1);
+  EXPECT_LT(rms(errors), 0.02);
 }
 
 TEST(FeatureDetector, PaperMethodFindsEveryFeatureToItsPixelAccurateBox) {
@@ -241,27 +243,15 @@ TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
     for (const Vec2 stage : {Vec2{115.5, 5.5}, Vec2{115.5, -3.0}}) {
       sim::SceneConfig scene;
       scene.camera.rotation_deg = rotation;
-      auto simulator = sim::CameraSimulator::create(scene);
-      ASSERT_TRUE(simulator);
-      Image image(simulator->width(), simulator->height());
-      const DetectorConfig config;
-      DetectorWorkspace ws(config, image.width(), image.height());
-      double worst = 0.0;
-      int near_border = 0;
-      for (std::uint64_t frame = 0; frame < 40; ++frame) {
-        ASSERT_EQ(simulator->render(stage, {}, frame, image.view()), sim::RenderStatus::ok);
-        ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-        for (const auto& f : ws.features()) {
-          double best = 1e9;
-          for (const auto& t : simulator->truth())
-            best = std::min(best, norm(f.centre_px - t.centre_px));
-          worst = std::max(worst, best);
-          const int bottom = f.box.y + f.box.height;
-          if (frame == 0 && (f.box.y <= 2 || bottom >= image.height() - 2)) ++near_border;
-        }
-      }
-      EXPECT_GT(near_border, 0) << "the scene must have a feature at the border";
-      EXPECT_LT(worst, 0.04) << "rotation " << rotation << ", stage " << stage.x << ", " << stage.y;
+      std::vector<Box> boxes;
+      const auto errors = detection_errors(
+          scene, 40, [&](int) { return stage; }, &boxes);
+      const int height = scene.camera.height_px;
+      EXPECT_TRUE(std::any_of(boxes.begin(), boxes.end(), [&](const Box& b) {
+        return b.y <= 2 || b.y + b.height >= height - 2;
+      })) << "the scene must have a feature at the border";
+      EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.04)
+          << "rotation " << rotation << ", stage " << stage.x << ", " << stage.y;
     }
   }
 }
