@@ -99,6 +99,16 @@ std::vector<Scene> scenes() {
     s.pattern.offset_y_um = 60.0;
     out.push_back({"squares 640×480", s, 10});
   }
+  {
+    // Small features, 8 × 8 px 6 px apart: edges of 8 px, where the corner margins must shrink.
+    auto s = base;
+    s.camera.width_px = 200;
+    s.camera.height_px = 100;
+    s.pattern.feature_width_um = s.pattern.feature_height_um = 8 * s.camera.um_per_px_x;
+    s.pattern.pitch_x_um = s.pattern.pitch_y_um = 14 * s.camera.um_per_px_x;
+    s.pattern.offset_x_um = s.pattern.offset_y_um = 7 * s.camera.um_per_px_x;
+    out.push_back({"small 8×8 px", s, 10});
+  }
   return out;
 }
 

@@ -87,9 +87,8 @@ using pass::profile;
 // A corner shift of the dense pass beyond which its windows are re-centred and it runs again.
 // Measured with detect_accuracy: at 0.2 px the noisy scenes' RMS is 2e-4 to 5e-4 px lower than at
 // 0.1 px (a second pass, centred on the first's line, centres its windows on that line's noise)
-// and the vignetting RMS 2e-4 px higher; a frame takes 8 % less time (a second pass for 15 % of
-// the default scene's features at random positions, not 56 %). At 0.3 px the vignetting RMS grows
-// by 4e-4 px.
+// and the vignetting RMS 2e-4 px higher, and detect_benchmark's default frame takes 36.3 → 34.7
+// µs. At 0.3 px the vignetting RMS grows by 4e-4 px.
 constexpr double kRecentrePx = 0.2;
 
 struct FeatureFit {

@@ -375,7 +375,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
                   std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) + " ms hold); " +
                   (stage != nullptr ? "the stage was braked from " + std::string(wd) +
                                           " frame periods on and stopped"
-                                    : std::string("the loop stopped (no drive)"))
+                                    : std::string(stopped))
             : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
     double t = last_t;
     for (int i = 0; i < 20000; ++i) {

@@ -208,8 +208,8 @@ class ServoLoop {
 
   ClosedLoopConfig config_;
   std::optional<calib::TelecentricCamera> camera_;
-  double acts_s_ =
-      0.0;  // when the force of the frame in step() or skip() acts (t + delay or later)
+  // When the force of the frame in step() or skip() acts (t + delay or later).
+  double acts_s_ = 0.0;
   std::optional<encoder::FrameEncoder> encoder_;
   std::optional<StopAndGo> sg_;
   std::optional<ConstantVelocity> cv_;
