@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "kiloservo/io/config_schema.hpp"
-#include "kiloservo/runtime/spsc_ring.hpp"
+#include "kiloservo/core/spsc_ring.hpp"
 
 namespace kiloservo::runtime {
 namespace {

@@ -12,14 +12,25 @@ LiveStage::LiveStage(const StageConfig& config) {
 
 void LiveStage::reset(double t_s) noexcept {
   std::lock_guard lock(mutex_);
+  Command dropped;
+  while (inbox_.pop(dropped)) {
+  }
+  have_next_ = false;
+  last_command_s_ = -std::numeric_limits<double>::infinity();
   if (stage_) stage_->reset();
   force_n_ = {};
   until_s_ = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
   t_s_ = t_s;
-  n_pending_ = 0;
 }
 
-void LiveStage::take(const Pending& command) noexcept {
+bool LiveStage::command(Vec2 force_n, double t_s, Vec2 for_s) noexcept {
+  last_command_s_ = std::max(t_s, last_command_s_);  // never before the one given before it
+  if (inbox_.push({force_n, last_command_s_, for_s})) return true;
+  dropped_.fetch_add(1, std::memory_order_relaxed);
+  return false;
+}
+
+void LiveStage::take(const Command& command) noexcept {
   force_n_ = command.force_n;
   const double from = std::max(command.t_s, t_s_);
   until_s_ = {from + command.for_s.x, from + command.for_s.y};
@@ -39,30 +50,16 @@ void LiveStage::integrate_to(double t_s) noexcept {
 }
 
 void LiveStage::advance(double t_s) noexcept {
-  std::size_t k = 0;
-  for (; k < n_pending_ && pending_[k].t_s <= t_s; ++k) {
-    integrate_to(pending_[k].t_s);
-    take(pending_[k]);
+  // The commands in the order sent, each from its time (or from t_s_, if that has passed).
+  for (;;) {
+    if (!have_next_ && !inbox_.pop(next_)) break;
+    have_next_ = true;
+    if (next_.t_s > t_s) break;  // and so are the ones after it
+    integrate_to(next_.t_s);
+    take(next_);
+    have_next_ = false;
   }
-  for (std::size_t i = k; i < n_pending_; ++i) pending_[i - k] = pending_[i];
-  n_pending_ -= k;
   integrate_to(t_s);
-}
-
-void LiveStage::command(Vec2 force_n, double t_s, Vec2 for_s) noexcept {
-  std::lock_guard lock(mutex_);
-  const double t = std::max({t_s, t_s_, n_pending_ > 0 ? pending_[n_pending_ - 1].t_s : t_s});
-  if (n_pending_ == kPending) {  // eight commands ahead of the plant: the oldest acts now
-    take(pending_[0]);
-    for (std::size_t i = 1; i < n_pending_; ++i) pending_[i - 1] = pending_[i];
-    --n_pending_;
-  }
-  const Pending c{force_n, t, for_s};
-  if (t <= t_s_) {
-    take(c);
-    return;
-  }
-  pending_[n_pending_++] = c;
 }
 
 void LiveStage::state(double t_s, Vec2& position_um, Vec2& velocity_um_s,

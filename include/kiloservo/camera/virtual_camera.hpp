@@ -20,7 +20,8 @@
 // error of `kiloservo run` grew from the simulation's ~0.008 µm RMS to ~0.03 µm).
 //
 // Threads: the fake camera's own thread renders (the renderer takes ~0.2 ms per frame) and sends
-// the packets; command()/state() take a mutex held for the integration only. The truth of the
+// the packets; the loop's command() is lock-free (a ring the readers empty), state() integrates
+// under a mutex among its readers (sim/live_stage.hpp). The truth of the
 // last 1024 frames (exposure time, stage position and velocity) is kept for the report,
 // readable from any thread (per-slot sequence counters, no lock).
 //

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "kiloservo/runtime/spsc_ring.hpp"
+#include "kiloservo/core/spsc_ring.hpp"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "../support/allocation_counter.hpp"
 
-namespace kiloservo::runtime {
+namespace kiloservo {
 namespace {
 
 TEST(SpscRing, RefusesAPushWhenFullAndKeepsOrder) {
@@ -63,4 +63,4 @@ TEST(SpscRing, PushAndPopAllocateNothing) {
 }
 
 }  // namespace
-}  // namespace kiloservo::runtime
+}  // namespace kiloservo

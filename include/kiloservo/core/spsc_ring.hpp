@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // SpscRing: a fixed-capacity, lock-free, single-producer single-consumer ring buffer — the loop
-// thread pushes its per-frame records, a logging thread pops and formats them.
+// thread pushes its per-frame records and a logging thread pops them; the loop's force commands
+// reach the simulated drive (sim/live_stage.hpp) through one.
 //
 // Real-time contract: push() and pop() are wait-free, noexcept and allocate nothing (the storage
 // is allocated at construction). A full ring refuses the push (the caller counts the drop).
@@ -11,7 +12,7 @@
 #include <memory>
 #include <new>
 
-namespace kiloservo::runtime {
+namespace kiloservo {
 
 template <typename T>
 class SpscRing {
@@ -60,4 +61,4 @@ class SpscRing {
   std::size_t head_cache_ = 0;  // consumer's view of head_
 };
 
-}  // namespace kiloservo::runtime
+}  // namespace kiloservo
