@@ -49,6 +49,9 @@ struct RunJob {
   // A 1 kHz loop on a shared machine needs the real-time scheduler and memory that is not paged
   // out: asked for by default, each refusal a warning (--rt-priority 0, --no-lock-memory: off).
   runtime::RealtimeSettings realtime{50, -1, true};
+  // The loop polls for each frame from this long before it is due rather than sleeping until it
+  // arrives: a thread's wake-up costs tens of µs on a host without a real-time kernel.
+  double poll_us = 150.0;
   int camera_cpu = -1;  // virtual camera: its thread's CPU
   // Virtual camera, no CPU given, two or more CPUs: the camera's thread (it stands for the
   // camera's own hardware) on CPU 0, the loop on the last one (--no-pin: neither).

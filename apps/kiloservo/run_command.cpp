@@ -225,6 +225,7 @@ int run_loop_job(const RunJob& job) {
   ac.fps = cam.fps;
   ac.exposure_us = cam.exposure_s * 1e6;
   ac.packet_size_bytes = job.packet_size_bytes;
+  ac.poll_s = job.poll_us * 1e-6;
   // The receiving thread above the loop (it must not be starved), the virtual camera at the loop's.
   if (job.realtime.fifo_priority > 0)
     ac.stream_fifo_priority = std::min(99, job.realtime.fifo_priority + 1);
@@ -302,6 +303,11 @@ int run_loop_job(const RunJob& job) {
     result->realtime.active.push_back("Aravis receiving thread SCHED_FIFO priority " +
                                       std::to_string(ac.stream_fifo_priority));
   }
+  if (ac.poll_s > 0.0 && dynamic_cast<camera::AravisCamera*>(source.get()) != nullptr) {
+    result->realtime.active.push_back("the loop polls for each frame from " +
+                                      std::to_string(static_cast<int>(job.poll_us)) +
+                                      " µs before it is due");
+  }
   const std::uint64_t kicks = virtual_camera ? virtual_camera->kicks() : 0;
   camera::AravisCamera::StreamStatistics stream_stats;
   if (auto* a = dynamic_cast<camera::AravisCamera*>(source.get()); a != nullptr) {
@@ -362,6 +368,10 @@ void add_run_options(CLI::App* app, RunJob& job) {
   app->add_option("--cpu", job.realtime.cpu, "pin the loop thread to this CPU");
   app->add_flag("--lock-memory,!--no-lock-memory", job.realtime.lock_memory,
                 "mlockall the process (default: on)");
+  app->add_option("--poll-us", job.poll_us,
+                  "poll for each frame from this many µs before it is due, instead of sleeping "
+                  "until it arrives (0: off; default 150)")
+      ->check(CLI::Range(0.0, 1000.0));
   app->add_option("--camera-cpu", job.camera_cpu,
                   "virtual camera: pin its thread (render + send) to this CPU");
   app->add_flag("!--no-pin", job.pin,

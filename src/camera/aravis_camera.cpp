@@ -33,7 +33,8 @@ struct AravisCamera::Impl {
   bool have_last_id = false;
   std::uint64_t last_id = 0;
   double clock_offset_s = std::numeric_limits<double>::infinity();  // host − camera, smallest
-  double last_arrival_s = -1.0;               // the last frame's (negative: none yet)
+  double last_arrival_s = -1.0;  // the last frame's (negative: none yet)
+  double due_s = -1.0;           // when the next frame is due to arrive (negative: not known yet)
   std::atomic<int> stream_priority_error{0};  // errno of the receiving thread's priority
 
   ~Impl() {
@@ -212,11 +213,39 @@ Expected<void> AravisCamera::start() {
   }
   m.counters = {};
   m.have_last_id = false;
+  m.due_s = -1.0;
   arv_camera_start_acquisition(m.camera, &e);
   if (e != nullptr) return Error(name + ": AcquisitionStart: " + take(e));
   m.acquiring = true;
   return {};
 }
+
+namespace {
+
+// The next buffer by `deadline_s`, or none. With `poll_s` > 0 and the next frame's arrival
+// known (`due_s`), the wait sleeps until `poll_s` before the frame is due and from then polls,
+// until half a period after it is due: a frame that arrives meanwhile is taken at once, not a
+// thread wake-up later. Then, or without polling, it sleeps until the frame or the deadline.
+ArvBuffer* wait_for_buffer(ArvStream* stream, double poll_s, double due_s, double period_s,
+                           double deadline_s) noexcept {
+  if (poll_s > 0.0 && due_s > 0.0) {
+    const double left_s = std::min(due_s - poll_s, deadline_s) - host_now_s();
+    if (left_s > 0.0) {
+      ArvBuffer* b = arv_stream_timeout_pop_buffer(stream, static_cast<guint64>(left_s * 1e6));
+      if (b != nullptr) return b;
+    }
+    const double until_s = std::min(due_s + 0.5 * period_s, deadline_s);
+    do {
+      ArvBuffer* b = arv_stream_try_pop_buffer(stream);
+      if (b != nullptr) return b;
+    } while (host_now_s() < until_s);
+  }
+  const double left_s = deadline_s - host_now_s();
+  return left_s > 0.0 ? arv_stream_timeout_pop_buffer(stream, static_cast<guint64>(left_s * 1e6))
+                      : arv_stream_try_pop_buffer(stream);
+}
+
+}  // namespace
 
 FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
   Impl& m = *impl_;
@@ -229,9 +258,7 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
   ArvBuffer* b = nullptr;
   std::uint64_t id = 0;
   for (;;) {
-    const double left_s = deadline_s - host_now_s();
-    b = left_s > 0.0 ? arv_stream_timeout_pop_buffer(m.stream, static_cast<guint64>(left_s * 1e6))
-                     : arv_stream_try_pop_buffer(m.stream);
+    b = wait_for_buffer(m.stream, m.config.poll_s, m.due_s, m.period_s, deadline_s);
     if (b == nullptr) {
       ++m.counters.timeouts;
       frame.status = FrameStatus::kTimeout;
@@ -250,7 +277,12 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
   m.current = b;
   const double steady_minus_real = steady_minus_real_s();
   std::uint64_t missed = 0;
-  if (m.have_last_id) missed = ((id - m.last_id) & 0xFFFFu) - 1;
+  if (m.have_last_id) {
+    missed = ((id - m.last_id) & 0xFFFFu) - 1;
+    // GigE Vision 1's 16-bit block ids skip 0: 65535 is followed by 1, no frame missed between.
+    // (Wider ids, GigE Vision 2's or USB3 Vision's, pass through 0 and grow past 0xFFFF.)
+    if (missed > 0 && id < m.last_id && m.last_id <= 0xFFFFu) --missed;
+  }
   m.have_last_id = true;
   m.last_id = id;
   missed = std::min<std::uint64_t>(missed, 1000000);
@@ -264,6 +296,16 @@ FrameStatus AravisCamera::next(Frame& frame, double timeout_s) noexcept {
   const double closed_s = slot != nullptr ? slot->load(std::memory_order_acquire) : -1.0;
   frame.arrival_s = closed_s > m.last_arrival_s ? closed_s : popped_s;
   m.last_arrival_s = frame.arrival_s;
+  // The arrivals' early edge: a frame arrives a period after the last, or earlier (the last one
+  // came late). It creeps towards arrivals a little later (a camera clock slower than the
+  // host's) and starts anew after a gap in time the frame ids do not show (a camera that
+  // stalled and resumed on a later slot).
+  const double expected_s = m.due_s + static_cast<double>(missed) * m.period_s;
+  const double late_s = frame.arrival_s - expected_s;
+  m.due_s = (m.due_s < 0.0 || late_s < 0.0 || late_s > 0.5 * m.period_s)
+                ? frame.arrival_s
+                : expected_s + 0.01 * late_s;
+  m.due_s += m.period_s;
   // The leader's host time (its first packet) for the camera clock's offset.
   const double leader_s =
       static_cast<double>(arv_buffer_get_system_timestamp(b)) * 1e-9 + steady_minus_real;

@@ -90,6 +90,60 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   EXPECT_EQ((*cam)->counters().frames, static_cast<std::uint64_t>(complete));
 }
 
+// Polling for the frames from shortly before each is due (AravisConfig::poll_s): every frame
+// comes, in order, each given after it arrived; and a wait for a frame that does not come (the
+// camera stopped) still ends at its timeout, polling or not.
+TEST(VirtualCamera, PollingBeforeEachFrameIsDueLosesNone) {
+  VirtualCameraConfig vcc;
+  vcc.interface_address = "127.0.0.1";
+  vcc.serial = "KST3";
+  auto vc = VirtualCamera::create(vcc);
+  ASSERT_TRUE(vc) << vc.error().what();
+  AravisConfig ac = client(**vc, vcc.scene);
+  ac.poll_s = 150e-6;
+  auto cam = AravisCamera::open(ac);
+  ASSERT_TRUE(cam) << cam.error().what();
+  ASSERT_TRUE((*cam)->start());
+  int complete = 0, in_order = 0;
+  bool have_last = false;
+  std::uint64_t last_id = 0;
+  double last_arrival = 0.0;
+  Frame f;
+  for (int i = 0; i < 200; ++i) {
+    const FrameStatus s = (*cam)->next(f, 1.0);
+    const double returned = host_now_s();
+    ASSERT_NE(s, FrameStatus::kClosed);
+    if (s == FrameStatus::kTimeout) continue;
+    EXPECT_GT(f.arrival_s, last_arrival);
+    EXPECT_LE(f.arrival_s, returned);
+    last_arrival = f.arrival_s;
+    // The next id after those missed; GigE Vision 1's 16-bit block ids skip 0.
+    std::uint64_t next = last_id + 1 + f.missed_before;
+    if (next > 0xFFFFu) next -= 0xFFFFu;
+    if (have_last && f.frame_id == next) ++in_order;
+    have_last = true;
+    last_id = f.frame_id;
+    complete += s == FrameStatus::kOk ? 1 : 0;
+    (*cam)->release();
+  }
+  EXPECT_GE(complete, 190);
+  EXPECT_EQ(in_order, complete - 1);
+  EXPECT_LE((*cam)->counters().lost, 10u);
+  (*vc)->stall_for(1.0);  // the camera silent for a while: each wait ends at its timeout
+  int timeouts = 0;
+  for (int i = 0; i < 5; ++i) {
+    const double t0 = host_now_s();
+    const FrameStatus s = (*cam)->next(f, 0.02);
+    if (s == FrameStatus::kTimeout) {
+      ++timeouts;
+      EXPECT_GE(host_now_s() - t0, 0.02);
+      EXPECT_LT(host_now_s() - t0, 0.5);
+    }
+  }
+  (*cam)->stop();
+  EXPECT_GE(timeouts, 4);  // a frame already on its way may still come
+}
+
 TEST(VirtualCamera, PacketLossMakesIncompleteFramesThatAreFlagged) {
   VirtualCameraConfig vcc;
   vcc.interface_address = "127.0.0.1";

@@ -34,7 +34,9 @@
 //
 // The stream uses plain UDP sockets, not Aravis' packet-socket ring (whose block retire timeout
 // delays frames by milliseconds). With stream_fifo_priority the receiving thread runs SCHED_FIFO
-// (set from its own start-up callback); a refusal is a warning in start_warnings().
+// (set from its own start-up callback); a refusal is a warning in start_warnings(). With poll_s
+// the caller's thread polls for each frame from shortly before it is due (the arrivals' early
+// edge, a period after the last one's): the frame is taken as it arrives, not a wake-up later.
 #pragma once
 
 #include <memory>
@@ -60,6 +62,11 @@ struct AravisConfig {
   // Negative: 1.5 frame periods (room for one resend round trip); on loopback without resend,
   // a fraction of a period (the packets of a frame come within ~0.1 ms).
   double frame_retention_s = -1.0;
+  // next() polls for the frame from this long before it is due (a period after the arrivals'
+  // early edge) until half a period after, rather than sleeping until it arrives: the thread is
+  // running when the frame comes instead of being woken, which costs tens of µs on a host without
+  // a real-time kernel. The CPU is busy meanwhile. 0: no polling.
+  double poll_s = 0.0;
 };
 
 class AravisCamera final : public FrameSource {
