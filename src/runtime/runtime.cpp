@@ -9,8 +9,8 @@
 #include <thread>
 #include <vector>
 
-#include "kiloservo/io/config_schema.hpp"
 #include "kiloservo/core/spsc_ring.hpp"
+#include "kiloservo/io/config_schema.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -280,6 +280,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     } else {
       id_span += frame.missed_before + 1;
     }
+    // A camera that stalled may deliver a late frame and then none exposed meanwhile: the gap
+    // between exposures, not only the silence before an arrival, is what the encoder bridges.
+    const double exposure_gap_ms = after_first ? (exposure - last_exposure) * 1e3 : 0.0;
     last_id = frame.frame_id;
     last_exposure = exposure;
     last_arrival = frame.arrival_s;
@@ -321,7 +324,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     if (stall_ms > 0.0 && servo->stopping() && servo->first_fault() != nullptr &&
         end == End::kDuration && !relock_failed) {
       relock_failed = true;  // the frame that ended a stall could not be matched unambiguously
-      relock_stall_ms = stall_ms;
+      relock_stall_ms = std::max(stall_ms, exposure_gap_ms);
     }
     LogRecord r;
     r.rec.t_s = t;
