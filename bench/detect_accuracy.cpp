@@ -100,6 +100,13 @@ std::vector<Scene> scenes() {
     out.push_back({"squares 640×480", s, 10});
   }
   {
+    // Narrow gaps: 228 µm wide features at a 240 µm pitch, 3.9 px apart in x, where the blur of
+    // the neighbour reaches the substrate level region beyond an edge.
+    auto s = base;
+    s.pattern.feature_width_um = 228.0;
+    out.push_back({"gaps 3.9 px", s});
+  }
+  {
     // Small features, 8 × 8 px 6 px apart: edges of 8 px, where the corner margins must shrink.
     auto s = base;
     s.camera.width_px = 200;

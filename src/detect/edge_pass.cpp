@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -184,7 +185,9 @@ void region_parts(const std::int32_t* d_low, const std::int32_t* d_high, const f
 double region_sum(const PixelLine& line, double a) noexcept {
   const int u = floor_int(a + 0.5);
   const double w = u + 0.5 - a;  // pixel u's share, in (0, 1]; pixel u + 2 has 1 - w
-  if (u < line.first || (w < 1.0 ? u + 2 : u + 1) > line.last) return std::nan("");
+  if (u < line.first || (w < 1.0 ? u + 2 : u + 1) > line.last) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   const double sum = w * line.at(u) + line.at(u + 1);
   return w < 1.0 ? sum + (1.0 - w) * line.at(u + 2) : sum;
 }
@@ -217,7 +220,7 @@ void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::
 }  // namespace
 
 bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
-                   std::array<int, 4>& count, bool keep_points) noexcept {
+                   std::array<int, 4>& count, Crowding& crowding, bool keep_points) noexcept {
   bordered_ = false;
   const std::array<Vec2, 4> c = corners_of(lines);
   const double ends[4][2] = {
@@ -227,6 +230,7 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   std::array<bool, 4> inner{};
   std::array<bool, 4> fast{};
   std::array<int, 4> lo{}, hi{};
+  std::array<Neighbour, 4>& neighbour = crowding.edge;
   for (std::size_t e = 0; e < 4; ++e) {
     if (!(std::isfinite(ends[e][0]) && std::isfinite(ends[e][1]))) return false;
     const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
@@ -239,6 +243,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     const int s_hi = std::min(floor_int(hi_end), limit);
     lo[e] = s_lo;
     hi[e] = s_hi;
+    if (neighbour[e] == Neighbour::unmeasured)
+      neighbour[e] = neighbour_beyond(e, lines[e], s_lo, s_hi);
     fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);
     if (fast[e]) {
       n[e] = static_cast<std::size_t>((s_hi - s_lo) / step + 1);
@@ -248,34 +254,39 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
     if (!inner[e]) general_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
   }
+  // A neighbour seen close beyond one of two parallel edges counts for both: they then take
+  // their substrate levels alike, so that the errors they make still cancel in the centre (the
+  // gaps of a regular pattern are alike on both sides; a decision near the threshold could
+  // otherwise differ). An edge that cannot tell (at the image border) is crowded on its own.
+  std::array<bool, 4> crowded{};
+  for (std::size_t e = 0; e < 4; ++e) {
+    crowded[e] = neighbour[e] != Neighbour::clear || neighbour[e ^ 1u] == Neighbour::close;
+  }
   for (std::size_t e = 0; e < 4; ++e) {
     const std::size_t count_e = n[e];
     if (count_e < 3) return false;
-    // An edge without its own samples (at the image border) borrows the perpendicular pair's.
+    // An edge without its own level samples (at the image border) borrows the perpendicular
+    // pair's. A level line is extrapolated only a little beyond its samples: fitted where they
+    // cover most of the edge (samples spread evenly over the profiles have a variance of a
+    // twelfth of the range squared), else their mean. The levels of an edge that reaches the
+    // image border come from the profiles still inside it; a slope fitted to those few and
+    // extrapolated along the rest moved the positions by up to 0.2 px with a read noise of 2 grey
+    // (a feature with an edge 2 px from the border, rotation 2°: detect_accuracy's worst centres).
+    const auto level_line = [&](const LevelSums& sums, std::size_t k, bool linear) {
+      const double range = hi[k] - lo[k];
+      return sums.line(linear, std::max(4.0, range * range / 25.0));
+    };
     const std::size_t other = kAlongX[e] ? 2 : 0;
-    const LevelSums* b = &sub[e];
     const LevelSums* f = &fea[e];
-    if (b->n < 2) b = sub[other].n >= sub[other + 1].n ? &sub[other] : &sub[other + 1];
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
-    // A level line is extrapolated only a little beyond its samples: fitted where they cover
-    // most of the edge (samples spread evenly over the profiles have a variance of a twelfth of
-    // the range squared), else their mean. The levels of an edge that reaches the image border
-    // come from the profiles still inside it; a slope fitted to those few and extrapolated along
-    // the rest moved the positions by up to 0.2 px with a read noise of 2 grey (a feature with an
-    // edge 2 px from the border, rotation 2°: detect_accuracy's worst centres).
-    const double range = hi[e] - lo[e];
-    const double min_var = std::max(4.0, range * range / 25.0);
     LevelSums::Line b_line{0.0, 0.0, 0.0};
     LevelSums::Line f_line{0.0, 0.0, 0.0};
-    if (b->n >= 1) {
-      b_line = b->line(b == &sub[e], min_var);
-    } else if (fallback != nullptr) {
+    if (!substrate_line(e, lines, sub, crowded, lo, hi, b_line)) {
+      if (fallback == nullptr) return false;
       b_line.mean_v = fallback->substrate;
-    } else {
-      return false;
     }
     if (f->n >= 1) {
-      f_line = f->line(f == &fea[e], min_var);
+      f_line = level_line(*f, e, f == &fea[e]);
     } else if (fallback != nullptr) {
       f_line.mean_v = fallback->feature;
     } else {
@@ -323,6 +334,115 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     if (lines[e].inliers < 3) return false;
   }
   return true;
+}
+
+bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
+                              const std::array<LevelSums, 4>& sub,
+                              const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
+                              const std::array<int, 4>& hi, LevelSums::Line& out) const noexcept {
+  const auto level_line = [&](std::size_t k, bool linear) {
+    const double range = hi[k] - lo[k];
+    return sub[k].line(linear, std::max(4.0, range * range / 25.0));
+  };
+  const auto clear = [&](std::size_t k) { return sub[k].n >= 2 && !crowded[k]; };
+  if (clear(e)) {
+    out = level_line(e, true);
+    return true;
+  }
+  // The perpendicular pair's level lines where they meet this edge (its middle), joined by a line
+  // along it: the substrate's shading (vignetting) across the feature is kept.
+  const std::size_t other = kAlongX[e] ? 2 : 0;
+  const double t_e = lines[e].at(0.5 * (lo[e] + hi[e]));
+  double at_s[2] = {}, value[2] = {};
+  int found = 0;
+  for (const std::size_t k : {other, other + 1}) {
+    if (!clear(k)) continue;
+    at_s[found] = lines[k].at(t_e);
+    // At the end of that edge's samples, not beyond (the corner margin). Nearer their middle it
+    // would be less noisy but miss the shading: with 30 % vignetting the substrate falls by ~3
+    // grey over half a feature's width near the image border, 0.03 px on an edge.
+    value[found] = level_line(k, true).at(std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]));
+    ++found;
+  }
+  if (found == 2 && std::abs(at_s[1] - at_s[0]) >= 1.0) {
+    out = {0.5 * (at_s[0] + at_s[1]), 0.5 * (value[0] + value[1]),
+           (value[1] - value[0]) / (at_s[1] - at_s[0])};
+    return true;
+  }
+  if (found >= 1) {
+    out = {0.0, found == 2 ? 0.5 * (value[0] + value[1]) : value[0], 0.0};
+    return true;
+  }
+  if (clear(e ^ 1u)) {  // the opposite edge's, along the same axis
+    out = level_line(e ^ 1u, true);
+    return true;
+  }
+  // No edge clear of neighbours: the edge's own samples, else the perpendicular pair's.
+  if (sub[e].n >= 2) {
+    out = level_line(e, true);
+    return true;
+  }
+  const std::size_t k = sub[other].n >= sub[other + 1].n ? other : other + 1;
+  if (sub[k].n < 1) return false;
+  out = level_line(k, false);
+  return true;
+}
+
+Neighbour EdgePass::neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo,
+                                     int s_hi) const noexcept {
+  if (s_hi < s_lo) return Neighbour::unknown;
+  // The feature's and the substrate's level regions, [t - h - 2, t - h] and [t + h, t + h + 2]
+  // (the substrate on the -t side of an edge with the feature after it), and the 2 px beyond
+  // the substrate's, or what of them lies inside the image (half a pixel at least), as sums
+  // over their exact extent: the decision does not depend on where t falls on the pixel grid,
+  // so the two sides of a feature, mirror images, decide alike.
+  const bool after = kFeatureAfter[e];
+  double feature = 0.0, near = 0.0, far = 0.0, far_length = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const int s = s_lo + (s_hi - s_lo) * k / 2;
+    const PixelLine p = profile(image_, kAlongX[e], s);
+    const double t = line.at(s);
+    const double a_f = after ? t + h_ : t - h_ - 2.0;  // the regions' lower ends
+    const double a_n = after ? t - h_ - 2.0 : t + h_;
+    const double a_g = after ? t - h_ - 4.0 : t + h_ + 2.0;
+    if (floor_int(std::min(a_f, a_g) + 0.5) >= p.first &&
+        floor_int(std::max(a_f, a_g) + 2.5) <= p.last) {
+      // All inside: each region's 3 pixels, weights w, 1, 1 - w.
+      const auto sum = [&p](double a) {
+        const int u = floor_int(a + 0.5);
+        const double w = u + 0.5 - a;
+        const std::uint8_t* q = p.origin + u * p.step;
+        return w * q[0] + q[p.step] + (1.0 - w) * q[2 * p.step];
+      };
+      feature += sum(a_f);
+      near += sum(a_n);
+      far += sum(a_g);
+      far_length += 2.0;
+      continue;
+    }
+    const double f = region_sum(p, a_f);
+    const double n = region_sum(p, a_n);
+    if (!(std::isfinite(f) && std::isfinite(n))) return Neighbour::unknown;
+    feature += f;
+    near += n;
+    const double g = region_sum(p, a_g);
+    if (std::isfinite(g)) {
+      far += g;
+      far_length += 2.0;
+      continue;
+    }
+    // At the image border: the part inside.
+    const double lo = after ? std::max(t - h_ - 4.0, p.first - 0.5) : t + h_ + 2.0;
+    const double hi = after ? t - h_ - 2.0 : std::min(t + h_ + 4.0, p.last + 0.5);
+    if (!(hi - lo >= 0.5)) return Neighbour::unknown;
+    const WindowSum w = window_sum(p, lo, hi);
+    far += w.inside;
+    far_length += w.inside_length;
+  }
+  // Means over 6 px (near, feature) and far_length.
+  return std::abs(far / far_length - near / 6.0) > 0.1 * std::abs(feature - near) / 6.0
+             ? Neighbour::close
+             : Neighbour::clear;
 }
 
 bool EdgePass::find_runs(std::size_t e, const EdgeLine& line, int s_lo, int count, int m,

@@ -115,6 +115,19 @@ struct LevelSums {
   }
 };
 
+// What lies beyond an edge's substrate level region (EdgePass::neighbour_beyond()): clear, a
+// neighbour close (its blur reaches the region), or unknown (the image border); unmeasured
+// before a pass measures it.
+enum class Neighbour : std::uint8_t { unmeasured, clear, close, unknown };
+
+// A feature's Neighbour per edge, kept by the caller between passes over the same feature and
+// between frames by a track: a pass measures the unmeasured edges only. A gap of a rigid pattern
+// stays what it was; a track makes its unknown edges unmeasured again each frame (a feature
+// moving in from the image border can tell once it is far enough inside).
+struct Crowding {
+  std::array<Neighbour, 4> edge{};
+};
+
 // Global levels, used where the local ones are too close to tell the sides apart.
 struct Levels {
   double substrate;
@@ -147,8 +160,9 @@ class EdgePass {
   // points in the scratch arrays (s, t). `fallback`: the levels for a profile whose local levels
   // differ by less than 1 grey (nullptr: the pass fails instead).
   // `keep_points`: leave every edge's points (s, t) in the scratch (else only the lines count).
+  // `crowding`: the feature's, measured here unless known.
   bool run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
-           std::array<int, 4>& count, bool keep_points = true) noexcept;
+           std::array<int, 4>& count, Crowding& crowding, bool keep_points = true) noexcept;
 
   // Whether the last run() measured an edge profile by profile (windows or level pixels beyond
   // the image border): there the shrunk windows make the positions depend on the input line.
@@ -194,6 +208,23 @@ class EdgePass {
   // then twice the gate max(k·1.4826·MAD, tolerance) and a refit, stopping when nothing changes.
   EdgeLine robust_fit(const float* d, std::size_t n, double sum_d, double sum_jd) noexcept;
 #endif
+
+  // Whether another feature's edge lies close beyond this edge's substrate level region (a gap
+  // narrower than about 6 px at a moderate blur): its blur then reaches the region, and the
+  // substrate level it gives is off by a share of the contrast. Three profiles along the edge
+  // compare the region with the 2 px beyond it (what fits of them, at the image border): a
+  // difference above a tenth of the contrast says so. Unknown where less than half a pixel of
+  // those is inside the image: a neighbour cut off by the border may have its blur inside.
+  [[nodiscard]] Neighbour neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo,
+                                           int s_hi) const noexcept;
+
+  // Edge e's substrate level along it: its own level line where it is clear of neighbours
+  // (neighbour_beyond()), else from the clear edges of the feature — the perpendicular pair's lines
+  // where they meet it, or the opposite edge's — else its own or, without samples of its own,
+  // the perpendicular pair's mean. False if there are no samples at all.
+  bool substrate_line(std::size_t e, const EdgeLine* lines, const std::array<LevelSums, 4>& sub,
+                      const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
+                      const std::array<int, 4>& hi, LevelSums::Line& out) const noexcept;
 
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

@@ -95,6 +95,7 @@ struct FeatureFit {
   std::array<EdgeLine, 4> lines;
   std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
   std::array<int, 4> count{};
+  pass::Crowding crowding;  // measured by the first pass, kept by the next
 };
 
 class EdgeFitter {
@@ -142,7 +143,8 @@ class EdgeFitter {
 
   // One refinement: area edge points along the straight length of each edge, robust lines.
   bool refine(FeatureFit& fit, int step, bool keep_points) noexcept {
-    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, keep_points);
+    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding,
+                     keep_points);
   }
 
   // The edge points and lines from the coarse lines. A feature whose windows or level pixels

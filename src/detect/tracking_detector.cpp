@@ -104,7 +104,7 @@ struct TrackingAccess {
   // One pass of area edge points along the straight part of each edge, every `step` px, and
   // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out.
   static bool refit(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
-                    EdgeLine* lines, int step) noexcept {
+                    Track& track, int step) noexcept {
     const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),         ws.half_.data(),
                                 ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
                                 ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
@@ -112,7 +112,18 @@ struct TrackingAccess {
     pass::EdgePass edge_pass(image, config.detector.edge_window_px,
                              config.detector.corner_margin_px, scratch);
     std::array<int, 4> first{}, count{};
-    return edge_pass.run(lines, step, nullptr, first, count, /*keep_points=*/false);
+    pass::Crowding crowding;
+    for (std::size_t e = 0; e < 4; ++e) {
+      const auto n = static_cast<pass::Neighbour>(track.neighbour[e]);
+      crowding.edge[e] =
+          n == pass::Neighbour::unknown && step == 1 ? pass::Neighbour::unmeasured : n;
+    }
+    const bool ok =
+        edge_pass.run(track.lines, step, nullptr, first, count, crowding, /*keep_points=*/false);
+    for (std::size_t e = 0; e < 4; ++e) {
+      track.neighbour[e] = static_cast<std::uint8_t>(crowding.edge[e]);
+    }
+    return ok;
   }
 
   static Feature feature_of(const EdgeLine* lines) noexcept {
@@ -299,8 +310,8 @@ struct TrackingAccess {
       } else {
         seed_lines(f, track.lines);
       }
-      if (!fitted_lines && (!refit(image, config, ws, track.lines, 3) ||
-                            !refit(image, config, ws, track.lines, 1))) {
+      if (!fitted_lines &&
+          (!refit(image, config, ws, track, 3) || !refit(image, config, ws, track, 1))) {
         // Not trackable: remembered as a site to skip, so that it does not look like one entering.
         if (ws.empty_count_ < ws.empty_sites_.size())
           ws.empty_sites_[ws.empty_count_++] = f.centre_px;
@@ -368,7 +379,7 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
       l.c0 += kAlongX[e] ? shift.y : shift.x;
       l.s_ref += kAlongX[e] ? shift.x : shift.y;
     }
-    if (!A::refit(image, config, ws, t.lines, 1)) {
+    if (!A::refit(image, config, ws, t, 1)) {
       return A::full(image, config, ws, FallbackReason::fit_failed);
     }
     Feature f = A::feature_of(t.lines);
@@ -377,7 +388,7 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
       return dot(d, d) > limit * limit;
     };
     if (off_by_more(f, config.recentre_px)) {
-      if (!A::refit(image, config, ws, t.lines, 1)) {
+      if (!A::refit(image, config, ws, t, 1)) {
         return A::full(image, config, ws, FallbackReason::fit_failed);
       }
       f = A::feature_of(t.lines);

@@ -256,6 +256,44 @@ TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
   }
 }
 
+// Features 3.9 px apart (228 µm wide at a 240 µm pitch): the neighbour's blur reaches the 2 px
+// substrate level region beyond each left and right edge, which then borrow the substrate level
+// of the top and bottom edges. Before, a top edge at the image border borrowed the contaminated
+// one: RMS 0.035 px, centres up to 0.16 px off, widths 0.42 px short.
+TEST(FeatureDetector, FeaturesCloseTogetherKeepTheirAccuracy) {
+  sim::SceneConfig scene;
+  scene.pattern.feature_width_um = 228.0;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  Xoshiro256pp rng(11);
+  std::vector<double> errors;
+  double width_error = 0.0;
+  int n = 0;
+  const double width_px = scene.pattern.feature_width_um / scene.camera.um_per_px_x;
+  for (int k = 0; k < 40; ++k) {
+    const Vec2 stage{rng.uniform(0.0, scene.pattern.pitch_x_um),
+                     rng.uniform(0.0, scene.pattern.pitch_y_um)};
+    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
+              sim::RenderStatus::ok);
+    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    EXPECT_GE(ws.features().size(), 7u);
+    for (const auto& f : ws.features()) {
+      double best = 1e9;
+      for (const auto& t : simulator->truth())
+        best = std::min(best, norm(f.centre_px - t.centre_px));
+      errors.push_back(best);
+      width_error += f.width_px - width_px;
+      ++n;
+    }
+  }
+  EXPECT_LT(rms(errors), 0.01);
+  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.05);
+  EXPECT_LT(std::abs(width_error / n), 0.05);
+}
+
 // Features of 8 x 8 px: the corner margin (3 px a side) would leave 2 px of each edge, too few
 // points for a line; it is capped at a quarter of the edge.
 TEST(FeatureDetector, FindsSmallFeatures) {

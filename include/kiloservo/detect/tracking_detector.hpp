@@ -93,6 +93,9 @@ class TrackingWorkspace {
     double width_px = 0.0;
     double height_px = 0.0;
     Vec2 centre_px;
+    // What lies beyond each edge's substrate level region (edge_pass.hpp's Neighbour, 0 not
+    // measured yet): measured by the first refit, kept by the next.
+    std::uint8_t neighbour[4] = {};
   };
 
  private:
