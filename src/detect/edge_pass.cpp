@@ -243,8 +243,6 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     const int s_hi = std::min(floor_int(hi_end), limit);
     lo[e] = s_lo;
     hi[e] = s_hi;
-    if (neighbour[e] == Neighbour::unmeasured)
-      neighbour[e] = neighbour_beyond(e, lines[e], s_lo, s_hi);
     fast[e] = fast_levels(e, lines[e], s_lo, s_hi, step, sub[e], fea[e]);
     if (fast[e]) {
       n[e] = static_cast<std::size_t>((s_hi - s_lo) / step + 1);
@@ -253,6 +251,11 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     }
     inner[e] = inner_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
     if (!inner[e]) general_edge(e, lines[e], s_lo, s_hi, step, n[e], sub[e], fea[e]);
+  }
+  for (std::size_t e = 0; e < 4; ++e) {
+    if (neighbour[e] == Neighbour::unmeasured) {
+      neighbour[e] = neighbour_beyond(e, lines[e], lo[e], hi[e], sub[e], fea[e]);
+    }
   }
   // A neighbour seen close beyond one of two parallel edges counts for both: they then take
   // their substrate levels alike, so that the errors they make still cancel in the centre (the
@@ -388,61 +391,39 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
   return true;
 }
 
-Neighbour EdgePass::neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo,
-                                     int s_hi) const noexcept {
-  if (s_hi < s_lo) return Neighbour::unknown;
-  // The feature's and the substrate's level regions, [t - h - 2, t - h] and [t + h, t + h + 2]
-  // (the substrate on the -t side of an edge with the feature after it), and the 2 px beyond
-  // the substrate's, or what of them lies inside the image (half a pixel at least), as sums
+Neighbour EdgePass::neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo, int s_hi,
+                                     const LevelSums& sub, const LevelSums& fea) const noexcept {
+  if (s_hi < s_lo || sub.n < 2 || fea.n < 2) return Neighbour::unknown;
+  // The substrate's and the feature's levels as their regions gave them (the pass's level sums),
+  // and the 2 px beyond the substrate's region, [t + h + 2, t + h + 4] (on the -t side of an edge
+  // with the feature after it), or what of them lies inside the image (half a pixel at least),
   // over their exact extent: the decision does not depend on where t falls on the pixel grid,
   // so the two sides of a feature, mirror images, decide alike.
   const bool after = kFeatureAfter[e];
-  double feature = 0.0, near = 0.0, far = 0.0, far_length = 0.0;
+  double far = 0.0, far_length = 0.0;
   for (int k = 0; k < 3; ++k) {
     const int s = s_lo + (s_hi - s_lo) * k / 2;
     const PixelLine p = profile(image_, kAlongX[e], s);
     const double t = line.at(s);
-    const double a_f = after ? t + h_ : t - h_ - 2.0;  // the regions' lower ends
-    const double a_n = after ? t - h_ - 2.0 : t + h_;
-    const double a_g = after ? t - h_ - 4.0 : t + h_ + 2.0;
-    if (floor_int(std::min(a_f, a_g) + 0.5) >= p.first &&
-        floor_int(std::max(a_f, a_g) + 2.5) <= p.last) {
-      // All inside: each region's 3 pixels, weights w, 1, 1 - w.
-      const auto sum = [&p](double a) {
-        const int u = floor_int(a + 0.5);
-        const double w = u + 0.5 - a;
-        const std::uint8_t* q = p.origin + u * p.step;
-        return w * q[0] + q[p.step] + (1.0 - w) * q[2 * p.step];
-      };
-      feature += sum(a_f);
-      near += sum(a_n);
-      far += sum(a_g);
+    const double lo = after ? t - h_ - 4.0 : t + h_ + 2.0;
+    const int u = floor_int(lo + 0.5);
+    if (u >= p.first && u + 2 <= p.last) {  // inside: weights w, 1, 1 - w
+      const double w = u + 0.5 - lo;
+      const std::uint8_t* q = p.origin + u * p.step;
+      far += w * q[0] + q[p.step] + (1.0 - w) * q[2 * p.step];
       far_length += 2.0;
       continue;
     }
-    const double f = region_sum(p, a_f);
-    const double n = region_sum(p, a_n);
-    if (!(std::isfinite(f) && std::isfinite(n))) return Neighbour::unknown;
-    feature += f;
-    near += n;
-    const double g = region_sum(p, a_g);
-    if (std::isfinite(g)) {
-      far += g;
-      far_length += 2.0;
-      continue;
-    }
-    // At the image border: the part inside.
-    const double lo = after ? std::max(t - h_ - 4.0, p.first - 0.5) : t + h_ + 2.0;
-    const double hi = after ? t - h_ - 2.0 : std::min(t + h_ + 4.0, p.last + 0.5);
-    if (!(hi - lo >= 0.5)) return Neighbour::unknown;
-    const WindowSum w = window_sum(p, lo, hi);
-    far += w.inside;
-    far_length += w.inside_length;
+    const double from = std::max(lo, p.first - 0.5), to = std::min(lo + 2.0, p.last + 0.5);
+    if (!(to - from >= 0.5)) return Neighbour::unknown;
+    const WindowSum sum = window_sum(p, from, to);
+    far += sum.inside;
+    far_length += sum.inside_length;
   }
-  // Means over 6 px (near, feature) and far_length.
-  return std::abs(far / far_length - near / 6.0) > 0.1 * std::abs(feature - near) / 6.0
-             ? Neighbour::close
-             : Neighbour::clear;
+  const double near = sub.v / static_cast<double>(sub.n);
+  const double feature = fea.v / static_cast<double>(fea.n);
+  return std::abs(far / far_length - near) > 0.1 * std::abs(feature - near) ? Neighbour::close
+                                                                            : Neighbour::clear;
 }
 
 bool EdgePass::find_runs(std::size_t e, const EdgeLine& line, int s_lo, int count, int m,
@@ -856,10 +837,15 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
       for (; i + 4 <= n; i += 4) {
         const __m128 r = _mm_sub_ps(_mm_loadu_ps(d + i), _mm_add_ps(va, _mm_mul_ps(vb, jv)));
         const int keep = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(r, magnitude), vg));
-        for (std::size_t l = 0; l < 4; ++l) {
-          const std::uint8_t flag = static_cast<std::uint8_t>((keep >> l) & 1);
-          changed = changed || flag != inlier[i + l];
-          inlier[i + l] = flag;
+        // The flags as they were (all set in the first pass): rewritten only where they change.
+        const int was =
+            all ? 0xf
+                : inlier[i] | (inlier[i + 1] << 1) | (inlier[i + 2] << 2) | (inlier[i + 3] << 3);
+        if (keep != was) {
+          changed = true;
+          for (std::size_t l = 0; l < 4; ++l) {
+            inlier[i + l] = static_cast<std::uint8_t>((keep >> l) & 1);
+          }
         }
         if (keep != 0xf) {
           for (std::size_t l = 0; l < 4; ++l) {

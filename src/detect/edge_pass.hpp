@@ -211,12 +211,14 @@ class EdgePass {
 
   // Whether another feature's edge lies close beyond this edge's substrate level region (a gap
   // narrower than about 6 px at a moderate blur): its blur then reaches the region, and the
-  // substrate level it gives is off by a share of the contrast. Three profiles along the edge
-  // compare the region with the 2 px beyond it (what fits of them, at the image border): a
-  // difference above a tenth of the contrast says so. Unknown where less than half a pixel of
-  // those is inside the image: a neighbour cut off by the border may have its blur inside.
-  [[nodiscard]] Neighbour neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo,
-                                           int s_hi) const noexcept;
+  // substrate level it gives is off by a share of the contrast. The 2 px beyond the region, at
+  // three profiles along the edge (what fits of them, at the image border), against the level
+  // sums `sub` and `fea` of the pass: a difference above a tenth of the contrast says so. Unknown
+  // without level samples or where less than half a pixel of those is inside the image: a
+  // neighbour cut off by the border may have its blur inside.
+  [[nodiscard]] Neighbour neighbour_beyond(std::size_t e, const EdgeLine& line, int s_lo, int s_hi,
+                                           const LevelSums& sub,
+                                           const LevelSums& fea) const noexcept;
 
   // Edge e's substrate level along it: its own level line where it is clear of neighbours
   // (neighbour_beyond()), else from the clear edges of the feature — the perpendicular pair's lines
