@@ -95,9 +95,8 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
 // camera stopped) still ends at its timeout, polling or not.
 TEST(VirtualCamera, PollingBeforeEachFrameIsDueLosesNone) {
   VirtualCameraConfig vcc;
-  vcc.interface_address = "127.0.0.1";
   vcc.serial = "KST3";
-  auto vc = VirtualCamera::create(vcc);
+  auto vc = VirtualCamera::create(vcc);  // on loopback, the default interface
   ASSERT_TRUE(vc) << vc.error().what();
   AravisConfig ac = client(**vc, vcc.scene);
   ac.poll_s = 150e-6;

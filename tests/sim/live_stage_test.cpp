@@ -11,12 +11,18 @@
 namespace kiloservo::sim {
 namespace {
 
+// 1 kg axes without friction: 1 N is 1 m/s².
+StageConfig frictionless_stage() {
+  StageConfig c;
+  c.x = {1.0, 0.0, 0.0, 40.0};
+  c.y = {1.0, 0.0, 0.0, 40.0};
+  return c;
+}
+
 // The simulated drive applies a force from the time its command names (a drive latching at the
 // loop's design delay), never before an earlier command, and a time already past means now.
 TEST(LiveStage, AForceActsFromItsCommandTimeInOrder) {
-  StageConfig frictionless;
-  frictionless.x = {1.0, 0.0, 0.0, 40.0};
-  frictionless.y = {1.0, 0.0, 0.0, 40.0};
+  const StageConfig frictionless = frictionless_stage();
   LiveStage stage(frictionless);
   stage.reset(10.0);
   Vec2 x, v, a;
@@ -46,9 +52,7 @@ TEST(LiveStage, AForceActsFromItsCommandTimeInOrder) {
 // millisecond, a brake among them) still has each command act from its own time: the brake from
 // when it was sent, not from the last time the stage was read.
 TEST(LiveStage, CommandsSentWhileNobodyReadsActAtTheirOwnTimes) {
-  StageConfig frictionless;
-  frictionless.x = {1.0, 0.0, 0.0, 40.0};
-  frictionless.y = {1.0, 0.0, 0.0, 40.0};
+  const StageConfig frictionless = frictionless_stage();
   LiveStage stage(frictionless);
   stage.reset(0.0);
   Vec2 x, v, a;
@@ -84,9 +88,7 @@ TEST(LiveStage, CommandAllocatesNothingAndAFullRingDropsAndCounts) {
 // A reader thread integrating while the loop thread commands: the same stage as when the commands
 // are all read at the end (each acts at its time, whoever reads it).
 TEST(LiveStage, AReaderThreadSeesTheCommandsAtTheirTimes) {
-  StageConfig frictionless;
-  frictionless.x = {1.0, 0.0, 0.0, 40.0};
-  frictionless.y = {1.0, 0.0, 0.0, 40.0};
+  const StageConfig frictionless = frictionless_stage();
   const auto force = [](int k) { return Vec2{0.5 * ((k / 7) % 3 - 1), 0.2 * ((k / 5) % 2)}; };
   constexpr int kSteps = 3000;
   LiveStage together(frictionless), alone(frictionless);
