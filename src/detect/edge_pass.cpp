@@ -217,6 +217,14 @@ void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::
   fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
 }
 
+// An edge's level line from its samples over the profiles lo .. hi (LevelSums::line()): a slope
+// only where the samples spread over most of the edge (evenly spread ones have a variance of a
+// twelfth of the range squared).
+LevelSums::Line level_line(const LevelSums& sums, int lo, int hi, bool linear) noexcept {
+  const double range = hi - lo;
+  return sums.line(linear, std::max(4.0, range * range / 25.0));
+}
+
 }  // namespace
 
 bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
@@ -275,10 +283,6 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     // image border come from the profiles still inside it; a slope fitted to those few and
     // extrapolated along the rest moved the positions by up to 0.2 px with a read noise of 2 grey
     // (a feature with an edge 2 px from the border, rotation 2°: detect_accuracy's worst centres).
-    const auto level_line = [&](const LevelSums& sums, std::size_t k, bool linear) {
-      const double range = hi[k] - lo[k];
-      return sums.line(linear, std::max(4.0, range * range / 25.0));
-    };
     const std::size_t other = kAlongX[e] ? 2 : 0;
     const LevelSums* f = &fea[e];
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
@@ -289,7 +293,7 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
       b_line.mean_v = fallback->substrate;
     }
     if (f->n >= 1) {
-      f_line = level_line(*f, e, f == &fea[e]);
+      f_line = level_line(*f, lo[e], hi[e], f == &fea[e]);
     } else if (fallback != nullptr) {
       f_line.mean_v = fallback->feature;
     } else {
@@ -343,13 +347,12 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
                               const std::array<LevelSums, 4>& sub,
                               const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
                               const std::array<int, 4>& hi, LevelSums::Line& out) const noexcept {
-  const auto level_line = [&](std::size_t k, bool linear) {
-    const double range = hi[k] - lo[k];
-    return sub[k].line(linear, std::max(4.0, range * range / 25.0));
+  const auto line_of = [&](std::size_t k, bool linear) {
+    return level_line(sub[k], lo[k], hi[k], linear);
   };
   const auto clear = [&](std::size_t k) { return sub[k].n >= 2 && !crowded[k]; };
   if (clear(e)) {
-    out = level_line(e, true);
+    out = line_of(e, true);
     return true;
   }
   // The perpendicular pair's level lines where they meet this edge (its middle), joined by a line
@@ -364,7 +367,7 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     // At the end of that edge's samples, not beyond (the corner margin). Nearer their middle it
     // would be less noisy but miss the shading: with 30 % vignetting the substrate falls by ~3
     // grey over half a feature's width near the image border, 0.03 px on an edge.
-    value[found] = level_line(k, true).at(std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]));
+    value[found] = line_of(k, true).at(std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]));
     ++found;
   }
   if (found == 2 && std::abs(at_s[1] - at_s[0]) >= 1.0) {
@@ -377,17 +380,17 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     return true;
   }
   if (clear(e ^ 1u)) {  // the opposite edge's, along the same axis
-    out = level_line(e ^ 1u, true);
+    out = line_of(e ^ 1u, true);
     return true;
   }
   // No edge clear of neighbours: the edge's own samples, else the perpendicular pair's.
   if (sub[e].n >= 2) {
-    out = level_line(e, true);
+    out = line_of(e, true);
     return true;
   }
   const std::size_t k = sub[other].n >= sub[other + 1].n ? other : other + 1;
   if (sub[k].n < 1) return false;
-  out = level_line(k, false);
+  out = line_of(k, false);
   return true;
 }
 

@@ -7,8 +7,9 @@
 // levels come from the 2 px just beyond each end of the window, [t - h - 2, t - h] and
 // [t + h, t + h + 2] (the window's end pixels' remaining parts included), fitted as lines along
 // the edge (vignetting); each profile gives the area edge position (subpixel_edge.hpp) and
-// fit_edge_line() the new line. An edge without level samples of its own (at the image border)
-// borrows those of the perpendicular pair.
+// fit_edge_line() the new line. An edge without level samples of its own (at the image border),
+// or with a neighbouring feature so close that its blur reaches the substrate's level region,
+// takes its substrate level from the feature's edges that are clear (substrate_line()).
 //
 // The level regions are at the same distance from t on both sides, wherever t falls on the pixel
 // grid. Whole pixels just beyond the window would not be: their distances from t differ by up to
