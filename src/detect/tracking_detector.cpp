@@ -229,14 +229,63 @@ struct TrackingAccess {
 
   enum class Entry { added, not_yet, full };
 
-  // A feature entering at `site`, the size of its neighbour `like`: detected in a view around
-  // the site (the rest stay tracked) and appended as a track at next_[count]. Not found there:
-  // not yet complete while the site is within 2 px of the border; farther inside, a full
-  // detection decides (it records missing features as empty sites).
+  // The track `like` moved onto `site` (the pattern is rigid: the feature there has its shape)
+  // and refitted as a track is, with a track's checks against that prediction; false if it
+  // fails any (a missing feature, a defect: the view decides).
+  static bool enter_predicted(ConstGrayView image, Vec2 site, const Track& like,
+                              const TrackingConfig& config, TrackingWorkspace& ws, Track& t,
+                              Feature& f) noexcept {
+    t = like;
+    const Vec2 step = site - like.centre_px;
+    for (int e = 0; e < 4; ++e) {
+      t.lines[e].c0 += kAlongX[e] ? step.y : step.x;
+      t.lines[e].s_ref += kAlongX[e] ? step.x : step.y;
+      t.neighbour[e] = 0;
+    }
+    const auto off_by_more = [&site](const Feature& g, double limit) {
+      const Vec2 d = g.centre_px - site;
+      return dot(d, d) > limit * limit;
+    };
+    if (!refit(image, config, ws, t, 1)) return false;
+    f = feature_of(t.lines);
+    if (off_by_more(f, config.recentre_px)) {
+      if (!refit(image, config, ws, t, 1)) return false;
+      f = feature_of(t.lines);
+    }
+    return !off_by_more(f, config.max_shift_error_px) &&
+           std::abs(f.width_px - like.width_px) <= config.max_size_change_px &&
+           std::abs(f.height_px - like.height_px) <= config.max_size_change_px &&
+           f.quality_px <= config.max_quality_px;
+  }
+
+  // A feature entering at `site`, the size of its neighbour `like`, appended as a track at
+  // next_[count] (the rest stay tracked). Its neighbour's lines moved onto the site are
+  // refitted (enter_predicted()); the feature joins if it passes and lies a pixel inside the
+  // image, clear of the border as the blob a full detection reports is. Else it is detected in
+  // a view around the site. Not found there: not yet complete while the site is within 2 px of
+  // the border; farther inside, a full detection decides (it records missing features as empty
+  // sites).
   static Entry enter(ConstGrayView image, Vec2 site, const Track& like,
                      const TrackingConfig& config, TrackingWorkspace& ws, std::size_t& count,
                      double tolerance) noexcept {
     if (count >= ws.next_.size()) return Entry::full;
+    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
+                                    config.enter_margin_px + 2.0);
+    {
+      Track t;
+      Feature f;
+      if (enter_predicted(image, site, like, config, ws, t, f) &&
+          inside(image, f.centre_px, 0.5 * f.width_px, 0.5 * f.height_px, 1.0)) {
+        t.centre_px = f.centre_px;
+        t.width_px = f.width_px;
+        t.height_px = f.height_px;
+        ws.next_[count] = t;
+        ws.features_[count] = f;
+        ++count;
+        ++ws.entered_features_;
+        return Entry::added;
+      }
+    }
     const double pad = enter_pad_px(config);
     const double hx = 0.5 * like.width_px + pad;
     const double hy = 0.5 * like.height_px + pad;
@@ -249,8 +298,6 @@ struct TrackingAccess {
     if (w > ws.enter_.labelling().max_width() || h > ws.enter_.labelling().max_height()) {
       return Entry::full;
     }
-    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
-                                    config.enter_margin_px + 2.0);
     const Entry missing = well_inside ? Entry::full : Entry::not_yet;
     if (w < 3 || h < 3) return missing;
     const ConstGrayView view = image.sub(x0, y0, w, h);
@@ -420,7 +467,14 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
     const TrackingWorkspace::Track t = ws.next_[k];
     for (const Vec2 step :
          {config.lattice_x_px, -config.lattice_x_px, config.lattice_y_px, -config.lattice_y_px}) {
-      const Vec2 site = t.centre_px + step;
+      // Over sites known to be empty (defects) to the next one, a few at most: a feature beyond
+      // a defect has no track next to it.
+      Vec2 site = t.centre_px + step;
+      for (int hop = 0;
+           hop < 3 && A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance);
+           ++hop) {
+        site = site + step;
+      }
       if (!A::inside(image, site, 0.5 * t.width_px, 0.5 * t.height_px, config.enter_margin_px)) {
         continue;
       }

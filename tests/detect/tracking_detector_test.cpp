@@ -14,9 +14,11 @@ namespace {
 
 // Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
 // `border_extras`: whether a tracked feature the full detection lacks may appear at the border.
+// `missing`: the fraction of the pattern's features absent (defects).
 void expect_the_same_centres_as_full_detection(int width, int height, int max_different,
-                                               bool border_extras) {
+                                               bool border_extras, double missing = 0.0) {
   sim::SceneConfig scene;
+  scene.pattern.missing_fraction = missing;
   scene.camera.width_px = width;
   scene.camera.height_px = height;
   auto simulator = sim::CameraSimulator::create(scene);
@@ -87,6 +89,14 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
 // A VGA frame: about 90 tracks, looked up in the grid of cells rather than scanned.
 TEST(TrackingDetector, GivesTheSameCentresAsFullDetectionOnAVgaFrame) {
   expect_the_same_centres_as_full_detection(640, 480, 5, /*border_extras=*/true);
+}
+
+// 15 % of the features missing (defects). A feature entering is first sought where its
+// neighbour's lines, moved by a lattice vector, predict it: where a defect left no feature, that
+// refit must fail rather than make one up. And a feature beyond a defect, with no track next to
+// it, enters from the track on the defect's other side (before: 72 of 200 frames lacked one).
+TEST(TrackingDetector, FeaturesBeyondADefectEnterAndNoneIsMadeUpAtIt) {
+  expect_the_same_centres_as_full_detection(619, 75, 5, /*border_extras=*/false, 0.15);
 }
 
 TEST(TrackingDetector, AWrongPredictionFallsBackToAFullDetection) {
