@@ -15,7 +15,8 @@
 // grid. Whole pixels just beyond the window would not be: their distances from t differ by up to
 // a pixel with t's phase, and with a blur's tails reaching them the levels' midpoint moved with
 // it, the same way on a feature's top and bottom edges, whose phases nearly agree
-// (detect_accuracy, blur σ 1.5 px: RMS 0.0298 px that way, 0.0125 px this way).
+// (detect_accuracy, blur σ 1.5 px, when this was introduced: RMS 0.0298 px that way, 0.0125 px
+// this way).
 //
 // Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
 // with the sums of the general path but none of its per-pixel checks. A top or bottom edge is

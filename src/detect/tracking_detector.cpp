@@ -126,6 +126,14 @@ struct TrackingAccess {
     return ok;
   }
 
+  // A feature's edge lines moved by `by` in the image.
+  static void move(EdgeLine* lines, Vec2 by) noexcept {
+    for (int e = 0; e < 4; ++e) {
+      lines[e].c0 += kAlongX[e] ? by.y : by.x;
+      lines[e].s_ref += kAlongX[e] ? by.x : by.y;
+    }
+  }
+
   static Feature feature_of(const EdgeLine* lines) noexcept {
     const auto c = corners_of(lines);
     Feature f;
@@ -229,6 +237,24 @@ struct TrackingAccess {
 
   enum class Entry { added, not_yet, full };
 
+  // Feature `f` (its lines in `t`) as the track at next_[count], and this frame's feature there.
+  static void keep(Track t, const Feature& f, TrackingWorkspace& ws, std::size_t& count) noexcept {
+    t.centre_px = f.centre_px;
+    t.width_px = f.width_px;
+    t.height_px = f.height_px;
+    ws.next_[count] = t;
+    ws.features_[count] = f;
+    ++count;
+  }
+
+  // An entering feature kept (keep()) and counted.
+  static Entry join(const Track& t, const Feature& f, TrackingWorkspace& ws,
+                    std::size_t& count) noexcept {
+    keep(t, f, ws, count);
+    ++ws.entered_features_;
+    return Entry::added;
+  }
+
   // The track `like` moved onto `site` (the pattern is rigid: the feature there has its shape)
   // and refitted as a track is, with a track's checks against that prediction; false if it
   // fails any (a missing feature, a defect: the view decides).
@@ -236,12 +262,8 @@ struct TrackingAccess {
                               const TrackingConfig& config, TrackingWorkspace& ws, Track& t,
                               Feature& f) noexcept {
     t = like;
-    const Vec2 step = site - like.centre_px;
-    for (int e = 0; e < 4; ++e) {
-      t.lines[e].c0 += kAlongX[e] ? step.y : step.x;
-      t.lines[e].s_ref += kAlongX[e] ? step.x : step.y;
-      t.neighbour[e] = 0;
-    }
+    move(t.lines, site - like.centre_px);
+    std::fill(std::begin(t.neighbour), std::end(t.neighbour), std::uint8_t{0});
     const auto off_by_more = [&site](const Feature& g, double limit) {
       const Vec2 d = g.centre_px - site;
       return dot(d, d) > limit * limit;
@@ -269,21 +291,12 @@ struct TrackingAccess {
                      const TrackingConfig& config, TrackingWorkspace& ws, std::size_t& count,
                      double tolerance) noexcept {
     if (count >= ws.next_.size()) return Entry::full;
-    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
-                                    config.enter_margin_px + 2.0);
     {
       Track t;
       Feature f;
       if (enter_predicted(image, site, like, config, ws, t, f) &&
           inside(image, f.centre_px, 0.5 * f.width_px, 0.5 * f.height_px, 1.0)) {
-        t.centre_px = f.centre_px;
-        t.width_px = f.width_px;
-        t.height_px = f.height_px;
-        ws.next_[count] = t;
-        ws.features_[count] = f;
-        ++count;
-        ++ws.entered_features_;
-        return Entry::added;
+        return join(t, f, ws, count);
       }
     }
     const double pad = enter_pad_px(config);
@@ -298,6 +311,8 @@ struct TrackingAccess {
     if (w > ws.enter_.labelling().max_width() || h > ws.enter_.labelling().max_height()) {
       return Entry::full;
     }
+    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
+                                    config.enter_margin_px + 2.0);
     const Entry missing = well_inside ? Entry::full : Entry::not_yet;
     if (w < 3 || h < 3) return missing;
     const ConstGrayView view = image.sub(x0, y0, w, h);
@@ -314,21 +329,9 @@ struct TrackingAccess {
         return Entry::full;  // another method's feature: the full detection refits it
       }
       Track t;
-      for (int e = 0; e < 4; ++e) {
-        EdgeLine l = lines[i][static_cast<std::size_t>(e)];
-        l.c0 += kAlongX[e] ? offset.y : offset.x;
-        l.s_ref += kAlongX[e] ? offset.x : offset.y;
-        t.lines[e] = l;
-      }
-      const Feature f = feature_of(t.lines);
-      t.centre_px = f.centre_px;
-      t.width_px = f.width_px;
-      t.height_px = f.height_px;
-      ws.next_[count] = t;
-      ws.features_[count] = f;
-      ++count;
-      ++ws.entered_features_;
-      return Entry::added;
+      std::copy(lines[i].begin(), lines[i].end(), t.lines);
+      move(t.lines, offset);
+      return join(t, feature_of(t.lines), ws, count);
     }
     return missing;
   }
@@ -421,11 +424,7 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
       continue;  // leaving the view
     }
     TrackingWorkspace::Track t = old;
-    for (int e = 0; e < 4; ++e) {
-      EdgeLine& l = t.lines[e];
-      l.c0 += kAlongX[e] ? shift.y : shift.x;
-      l.s_ref += kAlongX[e] ? shift.x : shift.y;
-    }
+    A::move(t.lines, shift);
     if (!A::refit(image, config, ws, t, 1)) {
       return A::full(image, config, ws, FallbackReason::fit_failed);
     }
@@ -450,15 +449,10 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
     if (f.quality_px > config.max_quality_px) {
       return A::full(image, config, ws, FallbackReason::quality);
     }
-    t.centre_px = f.centre_px;
-    t.width_px = f.width_px;
-    t.height_px = f.height_px;
-    ws.next_[next] = t;
-    ws.features_[next] = f;
-    ++next;
+    A::keep(t, f, ws, next);
   }
   // A feature entering: a site next to a track comes inside, with no track and not empty. It is
-  // detected in a view around the site and joins the tracks.
+  // found where the track predicts it, or in a view around the site, and joins the tracks.
   const double tolerance = neighbour_tolerance_px(config);
   std::size_t count = next;  // the tracks and the features that entered (their sites too)
   A::grid_begin(ws, ws.next_.data(), count);
