@@ -53,6 +53,17 @@ TEST_F(Cli, UnknownFlagAndMissingSubcommandExitTwo) {
   EXPECT_EQ(run("render --x-um abc --out " + path("a.png")).status, 2);
 }
 
+// The loop's settings are checked before any camera opens: one line naming the option, value
+// and range, exit 2, and no report directory.
+TEST_F(Cli, RunRefusesAnOutOfRangeSettingBeforeStarting) {
+  const Outcome r = run("run --duration 1 --poll-us 2000 --report " + path("report"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(lines(r.err), 1U) << r.err;
+  EXPECT_NE(r.err.find("--poll-us"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("2000"), std::string::npos) << r.err;
+  EXPECT_EQ(files(), 0U);
+}
+
 TEST_F(Cli, ConfigPrintsAFileThatReadsBack) {
   const Outcome r = run("config");
   ASSERT_EQ(r.status, 0);
