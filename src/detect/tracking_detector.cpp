@@ -255,29 +255,41 @@ struct TrackingAccess {
     return Entry::added;
   }
 
+  // Track `t`, its lines moved to where the feature is predicted (centre `predicted`), refitted
+  // into `f` — again from its own lines when the centre moved by more than `recentre_px` — and
+  // checked against the track `like` it was predicted from: none, or why it fails.
+  static FallbackReason refit_checked(ConstGrayView image, Vec2 predicted, const Track& like,
+                                      const TrackingConfig& config, TrackingWorkspace& ws, Track& t,
+                                      Feature& f) noexcept {
+    const auto off_by_more = [&predicted](const Feature& g, double limit) {
+      const Vec2 d = g.centre_px - predicted;
+      return dot(d, d) > limit * limit;
+    };
+    if (!refit(image, config, ws, t, 1)) return FallbackReason::fit_failed;
+    f = feature_of(t.lines);
+    if (off_by_more(f, config.recentre_px)) {
+      if (!refit(image, config, ws, t, 1)) return FallbackReason::fit_failed;
+      f = feature_of(t.lines);
+    }
+    if (off_by_more(f, config.max_shift_error_px)) return FallbackReason::shift_error;
+    if (std::abs(f.width_px - like.width_px) > config.max_size_change_px ||
+        std::abs(f.height_px - like.height_px) > config.max_size_change_px) {
+      return FallbackReason::size_change;
+    }
+    if (f.quality_px > config.max_quality_px) return FallbackReason::quality;
+    return FallbackReason::none;
+  }
+
   // The track `like` moved onto `site` (the pattern is rigid: the feature there has its shape)
-  // and refitted as a track is, with a track's checks against that prediction; false if it
-  // fails any (a missing feature, a defect: the view decides).
+  // and refitted as a track is, with a track's checks (refit_checked()); false if it fails any
+  // (a missing feature, a defect: the view decides).
   static bool enter_predicted(ConstGrayView image, Vec2 site, const Track& like,
                               const TrackingConfig& config, TrackingWorkspace& ws, Track& t,
                               Feature& f) noexcept {
     t = like;
     move(t.lines, site - like.centre_px);
     std::fill(std::begin(t.neighbour), std::end(t.neighbour), std::uint8_t{0});
-    const auto off_by_more = [&site](const Feature& g, double limit) {
-      const Vec2 d = g.centre_px - site;
-      return dot(d, d) > limit * limit;
-    };
-    if (!refit(image, config, ws, t, 1)) return false;
-    f = feature_of(t.lines);
-    if (off_by_more(f, config.recentre_px)) {
-      if (!refit(image, config, ws, t, 1)) return false;
-      f = feature_of(t.lines);
-    }
-    return !off_by_more(f, config.max_shift_error_px) &&
-           std::abs(f.width_px - like.width_px) <= config.max_size_change_px &&
-           std::abs(f.height_px - like.height_px) <= config.max_size_change_px &&
-           f.quality_px <= config.max_quality_px;
+    return refit_checked(image, site, like, config, ws, t, f) == FallbackReason::none;
   }
 
   // A feature entering at `site`, the size of its neighbour `like`, appended as a track at
@@ -425,29 +437,10 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
     }
     TrackingWorkspace::Track t = old;
     A::move(t.lines, shift);
-    if (!A::refit(image, config, ws, t, 1)) {
-      return A::full(image, config, ws, FallbackReason::fit_failed);
-    }
-    Feature f = A::feature_of(t.lines);
-    const auto off_by_more = [&predicted](const Feature& g, double limit) {
-      const Vec2 d = g.centre_px - predicted;
-      return dot(d, d) > limit * limit;
-    };
-    if (off_by_more(f, config.recentre_px)) {
-      if (!A::refit(image, config, ws, t, 1)) {
-        return A::full(image, config, ws, FallbackReason::fit_failed);
-      }
-      f = A::feature_of(t.lines);
-    }
-    if (off_by_more(f, config.max_shift_error_px)) {
-      return A::full(image, config, ws, FallbackReason::shift_error);
-    }
-    if (std::abs(f.width_px - old.width_px) > config.max_size_change_px ||
-        std::abs(f.height_px - old.height_px) > config.max_size_change_px) {
-      return A::full(image, config, ws, FallbackReason::size_change);
-    }
-    if (f.quality_px > config.max_quality_px) {
-      return A::full(image, config, ws, FallbackReason::quality);
+    Feature f;
+    if (const FallbackReason r = A::refit_checked(image, predicted, old, config, ws, t, f);
+        r != FallbackReason::none) {
+      return A::full(image, config, ws, r);
     }
     A::keep(t, f, ws, next);
   }

@@ -43,10 +43,12 @@ double worst_error(std::span<const Feature> found, std::span<const sim::FeatureT
 }
 
 // Each detection's distance to the nearest true centre, over `frames` renders of `scene` at the
-// stages stage_of(k) (noise realisation k); `boxes` (optional) gets every detection's box.
+// stages stage_of(k) (noise realisation k); `features` (optional) gets every detection and
+// `counts` (optional) each frame's number of them.
 template <class StageOf>
 std::vector<double> detection_errors(const sim::SceneConfig& scene, int frames, StageOf stage_of,
-                                     std::vector<Box>* boxes = nullptr) {
+                                     std::vector<Feature>* features = nullptr,
+                                     std::vector<std::size_t>* counts = nullptr) {
   std::vector<double> errors;
   auto simulator = sim::CameraSimulator::create(scene);
   EXPECT_TRUE(simulator);
@@ -59,12 +61,13 @@ std::vector<double> detection_errors(const sim::SceneConfig& scene, int frames, 
     EXPECT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
               sim::RenderStatus::ok);
     EXPECT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    if (counts != nullptr) counts->push_back(ws.features().size());
     for (const auto& f : ws.features()) {
       double best = 1e9;
       for (const auto& t : simulator->truth())
         best = std::min(best, norm(f.centre_px - t.centre_px));
       errors.push_back(best);
-      if (boxes != nullptr) boxes->push_back(f.box);
+      if (features != nullptr) features->push_back(f);
     }
   }
   return errors;
@@ -99,17 +102,17 @@ TEST(FeatureDetector, EdgeFitFindsEveryCompleteFeatureOfTheDefaultSceneToAFewHun
 
 TEST(FeatureDetector, EdgeFitStaysAccurateOverRandomSubpixelPositions) {
   Xoshiro256pp rng(4242);
-  std::vector<Box> boxes;
+  std::vector<Feature> features;
   const auto errors = detection_errors(
       sim::SceneConfig{}, 20,
       [&](int) {
         return Vec2{rng.uniform(0, 240), rng.uniform(0, 115)};
       },
-      &boxes);
+      &features);
   ASSERT_GT(errors.size(), 150u);
   for (double d : errors) EXPECT_LT(d, 0.1);
   EXPECT_LT(rms(errors), 0.02);
-  for (const Box& b : boxes) EXPECT_FALSE(b.x == 0 || b.y == 0);
+  for (const Feature& f : features) EXPECT_FALSE(f.box.x == 0 || f.box.y == 0);
 }
 
 // With a blur whose tails reach beyond the windows, the levels must be taken at the same distance
@@ -243,12 +246,12 @@ TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
     for (const Vec2 stage : {Vec2{115.5, 5.5}, Vec2{115.5, -3.0}}) {
       sim::SceneConfig scene;
       scene.camera.rotation_deg = rotation;
-      std::vector<Box> boxes;
+      std::vector<Feature> features;
       const auto errors = detection_errors(
-          scene, 40, [&](int) { return stage; }, &boxes);
+          scene, 40, [&](int) { return stage; }, &features);
       const int height = scene.camera.height_px;
-      EXPECT_TRUE(std::any_of(boxes.begin(), boxes.end(), [&](const Box& b) {
-        return b.y <= 2 || b.y + b.height >= height - 2;
+      EXPECT_TRUE(std::any_of(features.begin(), features.end(), [&](const Feature& f) {
+        return f.box.y <= 2 || f.box.y + f.box.height >= height - 2;
       })) << "the scene must have a feature at the border";
       EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.04)
           << "rotation " << rotation << ", stage " << stage.x << ", " << stage.y;
@@ -263,35 +266,24 @@ TEST(FeatureDetector, AnEdgeAtTheImageBorderKeepsItsAccuracy) {
 TEST(FeatureDetector, FeaturesCloseTogetherKeepTheirAccuracy) {
   sim::SceneConfig scene;
   scene.pattern.feature_width_um = 228.0;
-  auto simulator = sim::CameraSimulator::create(scene);
-  ASSERT_TRUE(simulator);
-  Image image(simulator->width(), simulator->height());
-  const DetectorConfig config;
-  DetectorWorkspace ws(config, image.width(), image.height());
   Xoshiro256pp rng(11);
-  std::vector<double> errors;
-  double width_error = 0.0;
-  int n = 0;
-  const double width_px = scene.pattern.feature_width_um / scene.camera.um_per_px_x;
-  for (int k = 0; k < 40; ++k) {
-    const Vec2 stage{rng.uniform(0.0, scene.pattern.pitch_x_um),
-                     rng.uniform(0.0, scene.pattern.pitch_y_um)};
-    ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
-              sim::RenderStatus::ok);
-    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-    EXPECT_GE(ws.features().size(), 7u);
-    for (const auto& f : ws.features()) {
-      double best = 1e9;
-      for (const auto& t : simulator->truth())
-        best = std::min(best, norm(f.centre_px - t.centre_px));
-      errors.push_back(best);
-      width_error += f.width_px - width_px;
-      ++n;
-    }
-  }
+  std::vector<Feature> features;
+  std::vector<std::size_t> counts;
+  const auto errors = detection_errors(
+      scene, 40,
+      [&](int) {
+        return Vec2{rng.uniform(0.0, scene.pattern.pitch_x_um),
+                    rng.uniform(0.0, scene.pattern.pitch_y_um)};
+      },
+      &features, &counts);
+  ASSERT_EQ(counts.size(), 40u);
+  for (std::size_t n : counts) EXPECT_GE(n, 7u);  // at least one complete row of 7 a frame
   EXPECT_LT(rms(errors), 0.01);
   EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.05);
-  EXPECT_LT(std::abs(width_error / n), 0.05);
+  const double width_px = scene.pattern.feature_width_um / scene.camera.um_per_px_x;
+  double width_error = 0.0;
+  for (const Feature& f : features) width_error += f.width_px - width_px;
+  EXPECT_LT(std::abs(width_error / static_cast<double>(features.size())), 0.05);
 }
 
 // Features of 8 x 8 px: the corner margin (3 px a side) would leave 2 px of each edge, too few
