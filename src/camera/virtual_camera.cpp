@@ -13,13 +13,72 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <thread>
 
 #include "kiloservo/sim/camera_simulator.hpp"
 
 namespace kiloservo::camera {
+
+namespace {
+
+// Aravis' slots are on the real-time clock (g_get_real_time), the truth on the host clock. The
+// offset between the two is constant but for a step of the real-time clock (the kernel's time
+// keeping runs both at one rate), so it is measured once, as the narrowest of a few brackets of a
+// real-time reading between two host readings, and every exposure is then on the one grid. Each
+// reading's own bracket would move it by its width (a preemption, or a clock read that traps to a
+// hypervisor, widens that to microseconds). A bracket that excludes the offset by more than
+// kStepS means the real-time clock was set: it is measured again.
+class RealClock {
+ public:
+  RealClock() noexcept { measure(); }
+
+  std::uint64_t now_us() noexcept {
+    const Reading r = read();
+    if (std::abs(r.offset_s - offset_s_) > r.half_s + half_s_ + kStepS) measure();
+    return r.real_us;
+  }
+  // The host clock's time at a real-time clock's microsecond.
+  [[nodiscard]] double to_host_s(std::uint64_t real_us) const noexcept {
+    return offset_s_ + since_base_s(real_us);
+  }
+
+ private:
+  static constexpr double kStepS = 50e-6;
+  struct Reading {
+    std::uint64_t real_us;
+    double offset_s, half_s;
+  };
+  Reading read() const noexcept {
+    const double h0 = host_now_s();
+    const auto real_us = static_cast<std::uint64_t>(g_get_real_time());
+    const double h1 = host_now_s();
+    // The reading is the microsecond, truncated: the clock read it up to 1 us later.
+    return {real_us, 0.5 * (h0 + h1) - since_base_s(real_us) - 0.5e-6, 0.5 * (h1 - h0) + 0.5e-6};
+  }
+  void measure() noexcept {
+    base_us_ = static_cast<std::uint64_t>(g_get_real_time());
+    half_s_ = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 16; ++i) {
+      const Reading r = read();
+      if (r.half_s < half_s_) {
+        offset_s_ = r.offset_s;
+        half_s_ = r.half_s;
+      }
+    }
+  }
+  // Seconds from the measurement (small numbers: a double keeps sub-nanoseconds in them).
+  [[nodiscard]] double since_base_s(std::uint64_t real_us) const noexcept {
+    return 1e-6 * static_cast<double>(static_cast<std::int64_t>(real_us - base_us_));
+  }
+  std::uint64_t base_us_ = 0;
+  double offset_s_ = 0.0, half_s_ = 0.0;
+};
+
+}  // namespace
 
 struct VirtualCamera::Impl {
   VirtualCamera* owner = nullptr;
@@ -29,6 +88,7 @@ struct VirtualCamera::Impl {
   bool priority_set = false;
   std::atomic<double> last_render_s{0.0};
   double last_exposure_s = 0.0;
+  RealClock real_clock;
   std::atomic<bool> kicker_stop{false};
   std::thread kicker;
   int kick_socket = -1;
@@ -149,18 +209,9 @@ struct VirtualCamera::Impl {
                                   &period_us);
     // The slots are Aravis' grid on the real-time clock (multiples of the period); a fill that
     // starts late (the thread woken late) waits for the next slot's margin only if it is ahead.
-    // The real-time clock's now (Aravis' slots are on it) and the host clock's at that moment:
-    // read between two host readings close together (a preemption between them would shift the
-    // exposure's time by its length).
-    double host_at_real_now = 0.0;
-    std::uint64_t now_us = 0;
-    for (int attempt = 0; attempt < 4; ++attempt) {
-      const double h0 = host_now_s();
-      now_us = static_cast<std::uint64_t>(g_get_real_time());
-      const double h1 = host_now_s();
-      host_at_real_now = 0.5 * (h0 + h1);
-      if (h1 - h0 < 2e-6) break;
-    }
+    // The real-time clock's now (Aravis' slots are on it) and the host clock's at that moment.
+    const std::uint64_t now_us = real_clock.now_us();
+    const double host_at_real_now = real_clock.to_host_s(now_us);
     const double to_next_s =
         period_us > 0 ? 1e-6 * static_cast<double>(period_us - now_us % period_us) : 0.0;
     const double wait_s = to_next_s - owner->config_.render_margin_s;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
@@ -39,6 +40,7 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   ASSERT_TRUE(reference);
   Image expected(vcc.scene.camera.width_px, vcc.scene.camera.height_px);
   int complete = 0, with_truth = 0, identical = 0, on_grid = 0;
+  std::string off_grid;  // the periods between exposures that are not whole
   double last_exposure = 0.0, last_arrival = 0.0;
   Frame f;
   for (int i = 0; i < 100; ++i) {
@@ -75,7 +77,11 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
         if (last_exposure > 0.0) {
           const double periods = (t.exposure_s - last_exposure) * vcc.scene.camera.fps;
           EXPECT_GE(periods, 0.5);
-          if (std::abs(periods - std::round(periods)) < 2e-3) ++on_grid;
+          if (std::abs(periods - std::round(periods)) < 2e-3) {
+            ++on_grid;
+          } else {
+            off_grid += " " + std::to_string(periods);
+          }
         }
         last_exposure = t.exposure_s;
       }
@@ -86,7 +92,7 @@ TEST(VirtualCamera, ServesRenderedFramesOverGigEVisionWithTheirTruth) {
   EXPECT_GE(complete, 80);
   EXPECT_GE(with_truth, complete - 2);
   EXPECT_EQ(identical, with_truth);
-  EXPECT_EQ(on_grid, with_truth - 1);
+  EXPECT_EQ(on_grid, with_truth - 1) << "periods off the grid:" << off_grid;
   EXPECT_EQ((*cam)->counters().frames, static_cast<std::uint64_t>(complete));
 }
 
