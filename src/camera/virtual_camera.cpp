@@ -101,11 +101,11 @@ struct VirtualCamera::Impl {
   // Aravis 0.8's fake-camera thread computes its poll timeout as (next slot − now) in unsigned
   // arithmetic: when the slot begins between its loop's check and that computation (a race it
   // runs every frame at 1000 fps, and that any preemption there widens), the difference wraps
-  // and the thread sleeps the poll's 100 ms clamp, unless a GVCP packet wakes it. Seen here
-  // about once in a few seconds. The kicker sends it a GVCP register read (the version register:
-  // no side effect) when no frame was rendered for 1.2 periods while streaming: the camera's
-  // frames resume within ~1.5 periods instead of 100 ms. Counted in kicks(); a real camera has
-  // no such thread and needs none.
+  // and the thread sleeps the poll's 100 ms clamp, unless a GVCP packet wakes it. The kicker
+  // sends it a GVCP register read (the version register: no side effect) when no frame was
+  // rendered for 1.2 periods while streaming: the camera's frames resume within ~1.5 periods
+  // instead of 100 ms. Counted in kicks(), with those that find the thread merely late (on a
+  // busy host most of them; harmless); a real camera has no such thread and needs none.
   void start_kicker(const std::string& address, int fifo_priority) {
     kick_socket = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
     if (kick_socket < 0) return;
