@@ -68,6 +68,8 @@ nlohmann::json summary_json(const runtime::RuntimeResult& r, const RunJob& job,
   j["loop_stalls"] = r.loop_stalls;
   j["stalls_resumed"] = r.stalls_resumed;
   j["stall_ms_max"] = r.stall_ms_max;
+  j["host_steal_pct"] =
+      r.host_steal_pct ? nlohmann::json(*r.host_steal_pct) : nlohmann::json(nullptr);
   j["hold_brake_commands"] = r.hold_ticks;
   j["max_skipped_frames"] = kMaxSkippedFrames;
   j["hold_ms"] = 1e3 * hold_s;
@@ -174,6 +176,8 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
               num("stall_ms_max").c_str());
   std::printf("  %s %s\n", label("loop thread stalls (overslept)").c_str(),
               num("loop_stalls").c_str());
+  std::printf("  %s %s\n", label("CPU time taken by the host (steal) %").c_str(),
+              num("host_steal_pct").c_str());
   std::printf("  %s %s\n", label("faults").c_str(), num("faults").c_str());
   for (const auto& a : r.realtime.active) std::printf("  real-time: %s\n", a.c_str());
   if (!r.stop_reason.empty()) std::printf("  stop: %s\n", r.stop_reason.c_str());

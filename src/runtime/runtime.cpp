@@ -11,6 +11,7 @@
 
 #include "kiloservo/core/spsc_ring.hpp"
 #include "kiloservo/io/config_schema.hpp"
+#include "kiloservo/runtime/host_steal.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -100,6 +101,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   res.realtime = apply_realtime(cfg.realtime);
 
   if (stage != nullptr) stage->reset(host_now_s());
+  const std::optional<CpuTimes> cpu_at_start = read_cpu_times();
   if (auto s = source.start(); !s) {
     logging_done.store(true, std::memory_order_release);
     logger.join();
@@ -130,11 +132,17 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       source.stop();
       logging_done.store(true, std::memory_order_release);
       logger.join();
+      // On a virtual machine the likely cause may be the host's: say how much it took.
+      const std::optional<double> steal = steal_pct(cpu_at_start, read_cpu_times());
       return Error("camera: the stream did not settle within " +
                    std::to_string(cfg.first_frame_timeout_s).substr(0, 4) + " s (" +
                    std::to_string(cfg.warmup_frames) +
                    " frames in a row within 1.5 frame periods each): is the camera streaming at " +
-                   io::format_number(cfg.loop.scene.camera.fps) + " fps?");
+                   io::format_number(cfg.loop.scene.camera.fps) + " fps?" +
+                   (steal && *steal >= 1.0 ? " (the hypervisor took " +
+                                                 io::format_number(std::round(*steal * 10) / 10) +
+                                                 " % of the CPU time meanwhile)"
+                                           : ""));
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
@@ -404,6 +412,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   }
   res.stalls_resumed = servo->resumed();
   source.stop();
+  res.host_steal_pct = steal_pct(cpu_at_start, read_cpu_times());
   logging_done.store(true, std::memory_order_release);
   logger.join();
   res.log_dropped = dropped;

@@ -91,12 +91,13 @@ struct RuntimeResult {
   std::uint64_t frames_too_late = 0;  // came after their period was skipped: measured only
   std::uint64_t deadline_misses = 0;
   std::uint64_t log_dropped = 0;
-  std::uint64_t camera_stalls = 0;   // watchdog expiries: the brake commanded
-  std::uint64_t loop_stalls = 0;     // of those or of late frames: the loop thread overslept
-  std::uint64_t stalls_resumed = 0;  // re-acquired and servoing again
-  std::uint64_t hold_ticks = 0;      // brake commands from the host clock (no frame)
-  double stall_ms_max = 0.0;         // longest silence that frames ended
-  double frame_rate_fps = 0.0;       // frame ids per second of exposure time
+  std::uint64_t camera_stalls = 0;       // watchdog expiries: the brake commanded
+  std::uint64_t loop_stalls = 0;         // of those or of late frames: the loop thread overslept
+  std::uint64_t stalls_resumed = 0;      // re-acquired and servoing again
+  std::uint64_t hold_ticks = 0;          // brake commands from the host clock (no frame)
+  double stall_ms_max = 0.0;             // longest silence that frames ended
+  double frame_rate_fps = 0.0;           // frame ids per second of exposure time
+  std::optional<double> host_steal_pct;  // CPU time the hypervisor took meanwhile (host_steal.hpp)
   LatencyFigures arrival_to_command, exposure_to_command, processing;
   std::vector<double> arrival_to_command_us, exposure_to_command_us;  // per logged frame
   RealtimeReport realtime;
