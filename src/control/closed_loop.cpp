@@ -423,7 +423,9 @@ const char* ServoLoop::encoder_fault(encoder::EncoderStatus status) noexcept {
 }
 
 ServoStatus ServoLoop::measure(ConstGrayView image, double t) noexcept {
-  if (holding_ || stop_active_ || !std::isfinite(t) || t > last_t_s_) {
+  // The frame of the last period skipped has that period's time, but as its exposure's time
+  // stamp gives it: off the loop's sum of periods by a rounding, or a camera clock's jitter.
+  if (holding_ || stop_active_ || !std::isfinite(t) || t > last_t_s_ + 0.5 * period_s_) {
     return stop_active_ ? ServoStatus::kStopping : ServoStatus::kServoing;
   }
   const auto enc_status = encoder_->step(image, t);

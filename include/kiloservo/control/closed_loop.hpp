@@ -169,7 +169,7 @@ class ServoLoop {
   ServoStatus skip(double t_s) noexcept;
   // A whole frame for a period already skip()ped (it came after its force's time): the encoder
   // takes its measurement, the controllers do not run for it again. Ignored while holding or
-  // stopping, and for a time after the last step/skip/hold.
+  // stopping, and for a time more than half a period after the last step/skip/hold.
   ServoStatus measure(ConstGrayView image, double t_s) noexcept;
   // A controlled stop from now on (camera gone, operator): counts as a fault with `reason`.
   void stop(const char* reason, double t_s) noexcept;
