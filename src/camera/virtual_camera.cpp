@@ -104,8 +104,8 @@ struct VirtualCamera::Impl {
   // and the thread sleeps the poll's 100 ms clamp, unless a GVCP packet wakes it. The kicker
   // sends it a GVCP register read (the version register: no side effect) when no frame was
   // rendered for 1.2 periods while streaming: the camera's frames resume within ~1.5 periods
-  // instead of 100 ms. Counted in kicks(), with those that find the thread merely late (on a
-  // busy host most of them; harmless); a real camera has no such thread and needs none.
+  // instead of 100 ms. Counted in kicks(), with those that find the thread merely late
+  // (harmless); a real camera has no such thread and needs none.
   void start_kicker(const std::string& address, int fifo_priority) {
     kick_socket = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
     if (kick_socket < 0) return;
