@@ -110,17 +110,21 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   camera::Frame frame;
   // Warm-up: a live stream's first frames come irregularly (sockets, buffers, the camera's own
   // start). Servoing starts once `warmup_frames` frames in a row came within 1.5 periods each;
-  // the stage is at rest meanwhile. A recorded source is servoed from its first frame.
+  // the stage is at rest meanwhile. A recorded source is servoed from its first frame. A camera
+  // that sends nothing is given first_frame_timeout_s, one that streams settle_timeout_s.
   if (source.live()) {
-    const double give_up = host_now_s() + cfg.first_frame_timeout_s;
+    const double start = host_now_s();
+    bool any = false;
     int steady = 0;
     double previous = -1.0;
     while (steady < cfg.warmup_frames) {
-      const double left = give_up - host_now_s();
+      const double left =
+          start + (any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) - host_now_s();
       if (left <= 0.0 || (interrupt != nullptr && interrupt->load())) break;
       const FrameStatus st = source.next(frame, std::min(left, 0.5));
       if (st == FrameStatus::kClosed) break;
       if (st == FrameStatus::kTimeout) continue;
+      any = true;
       const bool regular = previous >= 0.0 && frame.arrival_s - previous < 1.5 * T &&
                            frame.missed_before == 0 && st == FrameStatus::kOk;
       steady = regular ? steady + 1 : 0;
@@ -135,8 +139,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       // On a virtual machine the likely cause may be the host's: say how much it took.
       const std::optional<double> steal = steal_pct(cpu_at_start, read_cpu_times());
       return Error("camera: the stream did not settle within " +
-                   std::to_string(cfg.first_frame_timeout_s).substr(0, 4) + " s (" +
-                   std::to_string(cfg.warmup_frames) +
+                   io::format_number(any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) +
+                   " s (" + std::to_string(cfg.warmup_frames) +
                    " frames in a row within 1.5 frame periods each): is the camera streaming at " +
                    io::format_number(cfg.loop.scene.camera.fps) + " fps?" +
                    (steal && *steal >= 1.0 ? " (the hypervisor took " +

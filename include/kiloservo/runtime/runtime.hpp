@@ -72,7 +72,8 @@ struct RuntimeConfig {
   double duration_s = 10.0;
   double watchdog_periods = 2.5;       // no frame for this long: brake (a stall, see above)
   double hold_s = 0.1;                 // silent longer: the camera disappeared (0: at once)
-  double first_frame_timeout_s = 3.0;  // for the stream to settle
+  double first_frame_timeout_s = 3.0;  // for a first frame
+  double settle_timeout_s = 10.0;      // for warmup_frames regular frames, once frames come
   int warmup_frames = 20;              // regular frames in a row before servoing starts
   std::size_t log_capacity = 16384;    // records in the ring
 };
