@@ -2,7 +2,9 @@
 #include "kiloservo/runtime/host_steal.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -21,24 +23,19 @@ std::optional<CpuTimes> parse_cpu_times(std::string_view proc_stat) noexcept {
     at = end + 1;
   }
   if (line.empty()) return std::nullopt;
-  constexpr std::uint64_t kLimit = std::uint64_t{1} << 63;
   CpuTimes times;
-  std::size_t i = 0;
+  const char* p = line.data();
+  const char* const end = line.data() + line.size();
   for (int field = 0; field < 8; ++field) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
-    if (i == line.size() || line[i] < '0' || line[i] > '9') return std::nullopt;
+    while (p != end && (*p == ' ' || *p == '\t')) ++p;
     std::uint64_t value = 0;
-    for (; i < line.size() && line[i] >= '0' && line[i] <= '9'; ++i) {
-      const auto digit = static_cast<std::uint64_t>(line[i] - '0');
-      if (value > (kLimit - 1 - digit) / 10) return std::nullopt;
-      value = 10 * value + digit;
-    }
-    if (i < line.size() && line[i] != ' ' && line[i] != '\t' && line[i] != '\r') {
-      return std::nullopt;
-    }
-    if (times.total > kLimit - 1 - value) return std::nullopt;
+    const auto [next, ec] = std::from_chars(p, end, value);  // digits only: no sign, no blank
+    if (ec != std::errc{}) return std::nullopt;
+    if (next != end && *next != ' ' && *next != '\t' && *next != '\r') return std::nullopt;
+    if (value > std::numeric_limits<std::uint64_t>::max() - times.total) return std::nullopt;
     times.total += value;
     if (field == 7) times.steal = value;
+    p = next;
   }
   return times;
 }

@@ -277,38 +277,41 @@ TEST(ServoLoop, ALongHoldStaysAtRest) {
 TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
   // Each late frame's time as its time stamp gives it: the period's own, or a few µs after it (a
   // camera clock's jitter, the rounding of exposure − first exposure against a sum of periods).
-  for (const double stamp_s : {0.0, 1e-12, 5e-6}) {
-    SCOPED_TRACE(stamp_s);
-    for (const bool measured : {true, false}) {
-      const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
-      LoopRig rig(c);
-      ServoLoop& loop = rig.loop;
-      const sim::XyStage& stage = rig.stage;
-      testing::DelayedLoop plant(rig.stage, rig.T, loop.sample_to_force_delay_s());
-      const int late_from = 200, late_to = late_from + 2 * c.max_skipped_frames;
-      double worst = 0.0;
-      for (int k = 0; k < 300; ++k) {
-        const double t = k * rig.T;
-        const ConstGrayView image = rig.frame(k);
-        if (k >= late_from && k < late_to) {
-          loop.skip(t);
-          if (measured) loop.measure(image, t + stamp_s);
-        } else {
-          loop.step(image, t);
-        }
-        if (k > late_from) {
-          worst = std::max(worst, norm(loop.frame_encoder().encoder().output().position_um -
-                                       stage.position_um()));
-        }
-        plant.advance(loop.output().force_n);
-      }
-      if (measured) {
-        EXPECT_EQ(loop.faults(), 0U) << loop.first_fault();
-        EXPECT_LT(worst, 0.05);  // the encoder measured them: its error stays the noise's
+  struct Case {
+    bool measured;
+    double stamp_s;
+  };
+  for (const Case cs : {Case{true, 0.0}, Case{true, 1e-12}, Case{true, 5e-6}, Case{false, 0.0}}) {
+    SCOPED_TRACE(cs.stamp_s);
+    const bool measured = cs.measured;
+    const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+    LoopRig rig(c);
+    ServoLoop& loop = rig.loop;
+    const sim::XyStage& stage = rig.stage;
+    testing::DelayedLoop plant(rig.stage, rig.T, loop.sample_to_force_delay_s());
+    const int late_from = 200, late_to = late_from + 2 * c.max_skipped_frames;
+    double worst = 0.0;
+    for (int k = 0; k < 300; ++k) {
+      const double t = k * rig.T;
+      const ConstGrayView image = rig.frame(k);
+      if (k >= late_from && k < late_to) {
+        loop.skip(t);
+        if (measured) loop.measure(image, t + cs.stamp_s);
       } else {
-        EXPECT_EQ(loop.faults(), 1U);
-        EXPECT_STREQ(loop.first_fault(), "frames-lost");
+        loop.step(image, t);
       }
+      if (k > late_from) {
+        worst = std::max(
+            worst, norm(loop.frame_encoder().encoder().output().position_um - stage.position_um()));
+      }
+      plant.advance(loop.output().force_n);
+    }
+    if (measured) {
+      EXPECT_EQ(loop.faults(), 0U) << loop.first_fault();
+      EXPECT_LT(worst, 0.05);  // the encoder measured them: its error stays the noise's
+    } else {
+      EXPECT_EQ(loop.faults(), 1U);
+      EXPECT_STREQ(loop.first_fault(), "frames-lost");
     }
   }
 }

@@ -29,8 +29,7 @@ TEST(HostSteal, AMalformedOrMissingLineIsUnknown) {
   for (const char* text :
        {"", "cpu0 1 2 3 4 5 6 7 8\n", "cpu  1 2 3 4 5 6 7\n", "cpu  1 2 3 4 5 6 7 x\n",
         "cpu  1 2 3 -4 5 6 7 8\n", "cpu  1 2 3 4 5 6 7 8x\n", "cpux 1 2 3 4 5 6 7 8\n",
-        "cpu  99999999999999999999 2 3 4 5 6 7 8\n",
-        "cpu  9223372036854775807 9223372036854775807 0 0 0 0 0 1\n"}) {
+        "cpu  99999999999999999999 2 3 4 5 6 7 8\n", "cpu  18446744073709551615 1 0 0 0 0 0 0\n"}) {
     EXPECT_FALSE(parse_cpu_times(text)) << text;
   }
 }

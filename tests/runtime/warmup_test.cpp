@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The warm-up of a live stream: servoing waits for regular frames, a camera that sends nothing is
 // given first_frame_timeout_s and one that streams irregularly settle_timeout_s, and either way
-// the run ends with a clear error, the stage never commanded.
+// the run ends with an error that names the timeout.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -15,7 +15,7 @@ namespace kiloservo::runtime {
 namespace {
 
 // A live source that either sends nothing or frames that never count as regular (incomplete,
-// two periods apart), each wait for the next taking the period.
+// two periods apart: each wait takes 2 ms of the 1 ms period).
 class UnsettledSource final : public camera::FrameSource {
  public:
   explicit UnsettledSource(bool sends) : sends_(sends) {}

@@ -17,7 +17,8 @@ struct CpuTimes {
 };
 
 // The "cpu" line of /proc/stat's text: nullopt if there is none, or it has fewer than the eight
-// values (kernels before 2.6.11 have no steal), or one is not a decimal number below 2^63.
+// values (kernels before 2.6.11 have no steal), or one is not a decimal number, or they do not
+// sum within 64 bits.
 [[nodiscard]] std::optional<CpuTimes> parse_cpu_times(std::string_view proc_stat) noexcept;
 
 // This machine's now; nullopt where /proc/stat cannot be read or parsed.
