@@ -204,8 +204,13 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     // comes, only gives the encoder its measurement (the controllers run once a period). Waiting
     // for it instead held the force before it for two periods when the camera never made the frame:
     // mid-move in stop-and-go, a 14 µm overshoot and a step that timed out.
+    // Only as many in a row as the loop bridges: then it waits for the frame, and a silence is
+    // the watchdog's, a stall braked and resumed. (It skipped on before: after a frame handed
+    // over 2.5 periods late, a host holding up the camera and the loop, the next periods were
+    // due at once, and the fourth skip, the frames-lost fault and a stop, came before the
+    // watchdog, which counts from that frame's arrival.)
     const bool skip_due = have_first && stall_from < 0.0 && grace_until < 0.0 &&
-                          !servo->stopping() && !servo->holding();
+                          !servo->stopping() && !servo->holding() && !servo->skip_would_fault();
     const double skip_at = t0 + last_t + T + servo->sample_to_force_delay_s() + 0.2 * T;
     const double watchdog = last_arrival + cfg.watchdog_periods * T;
     const double deadline = stall_from >= 0.0    ? next_tick

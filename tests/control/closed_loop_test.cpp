@@ -260,9 +260,6 @@ TEST(ServoLoop, ABrakeWhoseNextCommandIsLateEndsAtRest) {
   EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
 }
 
-// Frames that come after their period was skipped (the real-time loop skips a period on time
-// when its frame is late): measure() gives the encoder their positions, so that a run of them is
-// not a run of frames lost; skipped without them, the same run is that fault.
 // A hold of 60 periods without a frame, at 20 mm/s: the brake stops the stage in ~10 ms and then
 // commands nothing; it must not start again (it did when it took the encoder's prediction each
 // tick: more commands than the prediction keeps, and the motion of the first ones went missing).
@@ -274,6 +271,9 @@ TEST(ServoLoop, ALongHoldStaysAtRest) {
   EXPECT_LT(r.worst_measured_um, 1.0);  // re-acquired or stopped: never a slip
 }
 
+// Frames that come after their period was skipped (the real-time loop skips a period on time
+// when its frame is late): measure() gives the encoder their positions, so that a run of them is
+// not a run of frames lost; skipped without them, the same run is that fault.
 TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
   // Each late frame's time as its time stamp gives it: the period's own, or a few µs after it (a
   // camera clock's jitter, the rounding of exposure − first exposure against a sum of periods).
@@ -314,6 +314,40 @@ TEST(ServoLoop, LateFramesMeasuredAfterTheirSkipAreNotFramesLost) {
       EXPECT_STREQ(loop.first_fault(), "frames-lost");
     }
   }
+}
+
+// skip_would_fault() says when one more skip is the frames-lost fault (the real-time loop then
+// waits for the frame, or for its watchdog, instead of skipping on time); a measured frame ends
+// the run of skips.
+TEST(ServoLoop, SaysWhenASkipWouldBeTheFramesLostFault) {
+  const ClosedLoopConfig c = short_run(LoopMode::kConstantVelocity, 1.0);
+  LoopRig rig(c);
+  ServoLoop& loop = rig.loop;
+  testing::DelayedLoop plant(rig.stage, rig.T, loop.sample_to_force_delay_s());
+  int k = 0;
+  const auto period = [&](bool skipped) {
+    const double t = k * rig.T;
+    if (skipped) {
+      loop.skip(t);
+    } else {
+      loop.step(rig.frame(k), t);
+    }
+    plant.advance(loop.output().force_n);
+    ++k;
+  };
+  while (k < 100) period(false);
+  for (int round = 0; round < 2; ++round) {
+    for (int i = 0; i < c.max_skipped_frames; ++i) {
+      EXPECT_FALSE(loop.skip_would_fault()) << round << ", skip " << i;
+      period(true);
+    }
+    EXPECT_TRUE(loop.skip_would_fault()) << round;
+    if (round == 0) period(false);  // a frame: the run of skips ends
+  }
+  EXPECT_EQ(loop.faults(), 0U) << loop.first_fault();
+  period(true);  // the one skip too many
+  EXPECT_EQ(loop.faults(), 1U);
+  EXPECT_STREQ(loop.first_fault(), "frames-lost");
 }
 
 // A frame handled after a brake tick of the hold, though its exposure came before it (the loop

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 // The real-time loop against the virtual GigE Vision camera on loopback: frames arrive, the loop
-// tracks, faults stop the stage. Functional bounds only (the timing figures are `kiloservo run`'s).
+// tracks, faults stop the stage; and against a scripted camera, for a timeline of late frames the
+// virtual one cannot be made to give. Functional bounds only (the timing figures are `kiloservo
+// run`'s).
 #include "kiloservo/runtime/runtime.hpp"
 
 #include <gtest/gtest.h>
@@ -10,9 +12,13 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/camera/virtual_camera.hpp"
+#include "kiloservo/core/image.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+#include "kiloservo/sim/live_stage.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -55,6 +61,21 @@ RuntimeConfig base_config(double duration_s) {
   return rc;
 }
 
+// The records before a run's end, for a run that ended early: what the loop did with each period
+// (a frame stepped, skipped, a brake tick) and how late the frames came.
+void print_trail(const RuntimeResult& r) {
+  std::printf("periods skipped %llu, frames too late %llu, loop stalls %llu, camera stalls %llu\n",
+              static_cast<unsigned long long>(r.periods_skipped),
+              static_cast<unsigned long long>(r.frames_too_late),
+              static_cast<unsigned long long>(r.loop_stalls),
+              static_cast<unsigned long long>(r.camera_stalls));
+  const auto& f = r.loop.frames;
+  for (std::size_t i = f.size() > 24 ? f.size() - 24 : 0; i < f.size(); ++i) {
+    std::printf("  t %.6f s %-20s exposure -> command %7.1f us, arrival -> command %7.1f us\n",
+                f[i].t_s, f[i].status, r.exposure_to_command_us[i], r.arrival_to_command_us[i]);
+  }
+}
+
 TEST(Runtime, TheLoopTracksOnTheVirtualCameraWithoutEncoderSlip) {
   // A shared machine can stall a thread for milliseconds, which the watchdog rightly takes for a
   // lost camera: up to three attempts, each judged on its own, the best one kept.
@@ -69,6 +90,7 @@ TEST(Runtime, TheLoopTracksOnTheVirtualCameraWithoutEncoderSlip) {
                 static_cast<unsigned long long>(r->frames_complete),
                 static_cast<unsigned long long>(r->frames_incomplete),
                 r->stop_reason.empty() ? "none" : r->stop_reason.c_str());
+    if (!r->stop_reason.empty()) print_trail(*r);
     if (!best || r->frames_complete > best->frames_complete) best = std::move(*r);
     if (best->stop_reason.empty()) break;
   }
@@ -246,15 +268,122 @@ TEST(Runtime, AnInterruptStopsTheStageSafely) {
   operator_thread.join();
   ASSERT_TRUE(r) << r.error().what();
   // The stop comes through the frames or, if the camera stalls meanwhile, the host clock.
-  EXPECT_TRUE(r->stop_reason.find("interrupted") != std::string::npos ||
-              r->stop_reason.find("camera") != std::string::npos)
-      << r->stop_reason;
+  const bool stopped_so = r->stop_reason.find("interrupted") != std::string::npos ||
+                          r->stop_reason.find("camera") != std::string::npos;
+  EXPECT_TRUE(stopped_so) << r->stop_reason;
+  if (!stopped_so) print_trail(*r);
   ASSERT_FALSE(r->loop.frames.empty());
   EXPECT_LT(r->loop.frames.back().t_s, 4.0);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   Vec2 p, v, a;
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
   EXPECT_LT(norm(v), 10.0);
+}
+
+// A camera on a script, without GigE Vision: frames on the frame period's grid, rendered at the
+// stage's position at their exposure and handed over 0.3 ms after it, but for frame `late_id`:
+// handed over `late_s` after its exposure, whatever the loop's timeout (the loop thread held up
+// with the camera's, as a busy host does), and nothing exposed for `silent_periods` periods after.
+class ScriptedCamera final : public camera::FrameSource, public camera::TruthSource {
+ public:
+  ScriptedCamera(const control::ClosedLoopConfig& loop, std::uint64_t late_id, double late_s,
+                 std::uint64_t silent_periods)
+      : renderer_(sim::CameraSimulator::create(loop.scene).value()),
+        stage_(loop.stage),
+        image_(loop.scene.camera.width_px, loop.scene.camera.height_px),
+        period_s_(1.0 / loop.scene.camera.fps),
+        late_id_(late_id),
+        late_s_(late_s),
+        silent_periods_(silent_periods),
+        truth_(kFrames) {}
+  sim::LiveStage& stage() { return stage_; }
+
+  Expected<void> start() override {
+    start_s_ = camera::host_now_s() + period_s_;
+    return {};
+  }
+  camera::FrameStatus next(camera::Frame& frame, double timeout_s) noexcept override {
+    if (id_ + 1 >= kFrames) return camera::FrameStatus::kClosed;
+    const double exposure = start_s_ + static_cast<double>(slot_) * period_s_;
+    const double arrival = exposure + (id_ + 1 == late_id_ ? late_s_ : 0.3e-3);
+    const double until = camera::host_now_s() + timeout_s;
+    if (arrival > until && id_ + 1 != late_id_) {
+      sleep_until(until);
+      return camera::FrameStatus::kTimeout;
+    }
+    sleep_until(exposure);
+    camera::ExposureTruth& truth = truth_[++id_];
+    Vec2 acceleration;
+    stage_.state(exposure, truth.stage_um, truth.velocity_um_s, acceleration);
+    truth.exposure_s = exposure;
+    renderer_.render(truth.stage_um, truth.velocity_um_s, id_, image_.view());
+    sleep_until(arrival);
+    frame.image = image_.view();
+    frame.frame_id = id_;
+    frame.exposure_s = exposure;
+    frame.arrival_s = camera::host_now_s();
+    frame.missed_before = 0;
+    frame.status = camera::FrameStatus::kOk;
+    slot_ += id_ == late_id_ ? 1 + silent_periods_ : 1;
+    return frame.status;
+  }
+  void release() noexcept override {}
+  void stop() noexcept override {}
+  [[nodiscard]] camera::SourceCounters counters() const noexcept override { return {}; }
+  [[nodiscard]] double frame_period_s() const noexcept override { return period_s_; }
+  bool truth(std::uint64_t frame_id, camera::ExposureTruth& out) const noexcept override {
+    if (frame_id == 0 || frame_id > id_) return false;
+    out = truth_[frame_id];
+    return true;
+  }
+
+ private:
+  static constexpr std::uint64_t kFrames = 5000;
+  static void sleep_until(double host_s) {
+    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(
+        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+            std::chrono::duration<double>(host_s))));
+  }
+  sim::CameraSimulator renderer_;
+  sim::LiveStage stage_;
+  Image image_;
+  double period_s_;
+  std::uint64_t late_id_;
+  double late_s_;
+  std::uint64_t silent_periods_;
+  std::vector<camera::ExposureTruth> truth_;
+  double start_s_ = 0.0;
+  std::uint64_t slot_ = 0, id_ = 0;
+};
+
+// A frame handed over 2.5 periods after its exposure, then 6 periods without one: the loop
+// handles it at once, skips the next periods on time, up to the three it bridges, and brakes when
+// its watchdog (3 periods from that frame's arrival) expires; the frames that come again are
+// re-acquired and servoing goes on. (It skipped on instead: the fourth skip, due before the
+// watchdog, was the frames-lost fault, a stop.) Never frames-lost: the camera loses no frame.
+// Up to three attempts, each checked for that (a busy host adds stalls of its own).
+TEST(Runtime, AFrameHandedOverLateBeforeASilenceIsAStallNotFramesLost) {
+  std::optional<RuntimeResult> best;
+  for (int attempt = 0; attempt < 3 && !(best && best->stop_reason.empty()); ++attempt) {
+    RuntimeConfig rc = base_config(0.6);
+    ScriptedCamera camera(rc.loop, 320, 2.5 * 1e-3, 6);
+    auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
+    ASSERT_TRUE(r) << r.error().what();
+    std::printf("attempt %d: %llu stalls, %llu resumed, stop: %s\n", attempt,
+                static_cast<unsigned long long>(r->camera_stalls),
+                static_cast<unsigned long long>(r->stalls_resumed),
+                r->stop_reason.empty() ? "none" : r->stop_reason.c_str());
+    if (!r->stop_reason.empty()) print_trail(*r);
+    EXPECT_EQ(r->stop_reason.find("frames-lost"), std::string::npos) << r->stop_reason;
+    best = std::move(*r);
+  }
+  const RuntimeResult& r = *best;
+  EXPECT_TRUE(r.stop_reason.empty()) << r.stop_reason;
+  EXPECT_GE(r.camera_stalls, 1u);
+  EXPECT_GE(r.stalls_resumed, 1u);
+  EXPECT_GE(r.periods_skipped, 3u);
+  ASSERT_TRUE(r.loop.encoder_error_um_rms);
+  EXPECT_LT(*r.loop.encoder_error_um_rms, 0.1);
 }
 
 TEST(Runtime, BadSettingsAreReported) {

@@ -167,6 +167,10 @@ class ServoLoop {
                    double acts_s = -std::numeric_limits<double>::infinity()) noexcept;
   // A frame that did not arrive whole: no measurement, the position predicted.
   ServoStatus skip(double t_s) noexcept;
+  // Whether a skip() now would be one more than max_skipped_frames in a row: the frames-lost fault.
+  [[nodiscard]] bool skip_would_fault() const noexcept {
+    return skipped_in_row_ >= config_.max_skipped_frames;
+  }
   // A whole frame for a period already skip()ped (it came after its force's time): the encoder
   // takes its measurement, the controllers do not run for it again. Ignored while holding or
   // stopping, and for a time more than half a period after the last step/skip/hold.
