@@ -266,8 +266,18 @@ void ServoLoop::finish(const char* fault, double t, double acts_s) noexcept {
     if (holding_) {
       stop_brake_ = hold_brake_;
     } else {
+      // From the velocity the stage has when the brake acts: the encoder's prediction, its last
+      // measurement and the forces commanded since. (From the last measurement itself, a fault
+      // after four periods skipped mid-move braked for the velocity before them, and 30 ms on
+      // the stage still moved at 11 mm/s; an overspeed after a host stall, under a force at its
+      // limit, for the velocity before that force: the stage coasted on at 130 mm/s.)
       brake_t_s_ = std::numeric_limits<double>::quiet_NaN();
-      stop_brake_ = {finite(last_velocity_um_s_) ? last_velocity_um_s_ : Vec2{}, {}, {}};
+      const Vec2 v = encoder_->encoder().predict_velocity_um_s(acts_s);
+      stop_brake_ = {finite(v)                     ? v
+                     : finite(last_velocity_um_s_) ? last_velocity_um_s_
+                                                   : Vec2{},
+                     {},
+                     {}};
     }
     holding_ = false;
     ++faults_;

@@ -263,6 +263,47 @@ TEST(ServoLoop, ABrakeWhoseNextCommandIsLateEndsAtRest) {
 // A hold of 60 periods without a frame, at 20 mm/s: the brake stops the stage in ~10 ms and then
 // commands nothing; it must not start again (it did when it took the encoder's prediction each
 // tick: more commands than the prediction keeps, and the motion of the first ones went missing).
+// A fault in the middle of a move, here frames-lost after periods skipped while the move
+// accelerates: the controlled stop's brake is sized for the velocity the stage has when the brake
+// acts, the encoder's prediction (the last measurement and the forces commanded since), not the
+// last measured one.
+TEST(ServoLoop, AFaultMidMoveBrakesFromTheVelocityWhenTheBrakeActs) {
+  const ClosedLoopConfig c = short_run(LoopMode::kStopAndGo, 1.0);
+  LoopRig rig(c);
+  ServoLoop& loop = rig.loop;
+  const double T = rig.T, delay = loop.sample_to_force_delay_s();
+  sim::LiveStage drive(c.stage);
+  drive.reset(0.0);
+  double last_apply = 0.0;
+  Vec2 position, velocity, acceleration;
+  int skip_from = -1, fault_at = -1;
+  double fault_speed = 0.0, speed_after = 0.0;
+  for (int k = 0; k < 600; ++k) {
+    const double t = k * T;
+    drive.state(t, position, velocity, acceleration);
+    if (skip_from < 0 && norm(velocity) > 5000.0) skip_from = k;  // accelerating into a move
+    if (skip_from >= 0 && k - skip_from <= c.max_skipped_frames) {
+      loop.skip(t);
+      if (loop.stopping() && fault_at < 0) {
+        fault_at = k;
+        fault_speed = norm(velocity);
+      }
+    } else {
+      rig.render.render(position, velocity, static_cast<std::uint64_t>(k), rig.image.view());
+      loop.step(rig.image.view(), t);
+    }
+    last_apply = std::max(t + delay, last_apply);
+    drive.command(loop.output().force_n, last_apply, loop.output().force_for_s);
+    loop.applied(last_apply);
+    // Stopped at the brake's 2 m/s² within 12.5 ms from 25 mm/s: 30 ms on, at rest.
+    if (fault_at >= 0 && k == fault_at + 30) speed_after = norm(velocity);
+  }
+  ASSERT_GE(fault_at, 0);
+  EXPECT_STREQ(loop.first_fault(), "frames-lost");
+  std::printf("speed at the fault %.0f um/s, 30 ms later %.1f um/s\n", fault_speed, speed_after);
+  EXPECT_LT(speed_after, sim::StageConfig{}.x.stick_velocity_um_s);
+}
+
 TEST(ServoLoop, ALongHoldStaysAtRest) {
   Stall stall;
   stall.periods = 60;
