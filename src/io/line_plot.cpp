@@ -70,6 +70,15 @@ int plplot_exit_handler(PLCHAR_VECTOR message) {
   return 1;
 }
 
+// The page's margins in pixels, whatever the number of panels (as fractions of the page, a
+// single panel's x label fell off its foot): the title above, the tick labels and the x label
+// below, and between panels the tick labels' room.
+constexpr int kTopPx = 50, kBottomPx = 40, kGapPx = 46, kPanelTopPx = 10;
+
+int page_height_px(const LinePlot& plot) {
+  return plot.panel_height_px * static_cast<int>(plot.panels.size()) + 60;
+}
+
 void render(const LinePlot& plot) {
   double x_lo = INFINITY, x_hi = -INFINITY;
   for (const auto& panel : plot.panels) {
@@ -82,7 +91,8 @@ void render(const LinePlot& plot) {
   }
   const auto [x_min, x_max] = padded(x_lo, x_hi, 0.01);
   const auto n_panels = static_cast<double>(plot.panels.size());
-  const double top = 0.93, bottom = 0.07;
+  const double page = page_height_px(plot);
+  const double top = 1.0 - kTopPx / page, bottom = kBottomPx / page;
   const double height = (top - bottom) / n_panels;
   for (std::size_t p = 0; p < plot.panels.size(); ++p) {
     const auto& panel = plot.panels[p];
@@ -95,14 +105,16 @@ void render(const LinePlot& plot) {
     }
     const auto [y_min, y_max] = padded(y_lo, y_hi, 0.06);
     const double vp_top = top - height * static_cast<double>(p);
-    plvpor(0.12, 0.97, vp_top - height + 0.045, vp_top - 0.01);  // room for 5-digit ticks
+    plvpor(0.135, 0.97, vp_top - height + kGapPx / page,
+           vp_top - kPanelTopPx / page);  // room for 5-digit ticks
     plwind(x_min, x_max, y_min, y_max);
+    plsyax(5, 0);  // up to 5 digits before a "(x10^n)" scale, which can collide with the label
     plcol0(kBlack);
     pllsty(1);
     plwidth(1.0);
     const bool last = p + 1 == plot.panels.size();
     plbox(last ? "bcnstg" : "bcstg", 0.0, 0, "bcnstvg", 0.0, 0);
-    plmtex("l", 5.4, 0.5, 0.5, panel.y_label.c_str());
+    plmtex("l", 6.4, 0.5, 0.5, panel.y_label.c_str());
     if (last) plmtex("b", 2.8, 0.5, 0.5, plot.x_label.c_str());
     if (p == 0) plmtex("t", 1.2, 0.5, 0.5, plot.title.c_str());
 
@@ -170,9 +182,7 @@ Expected<void> write_line_plot(const std::string& path, const LinePlot& plot) {
   plsexit(plplot_exit_handler);
   plsdev("pngcairo");
   plsfnam(file->temp_path().c_str());  // PLplot writes the temporary; commit() renames it
-  plspage(0.0, 0.0, plot.width_px,
-          static_cast<PLINT>(plot.panel_height_px * static_cast<int>(plot.panels.size()) + 60), 0,
-          0);
+  plspage(0.0, 0.0, plot.width_px, page_height_px(plot), 0, 0);
   plscol0(0, 255, 255, 255);  // background
   plscol0(kBlack, 0, 0, 0);
   for (std::size_t i = 0; i < kPalette.size(); ++i) {
