@@ -14,6 +14,8 @@ nlohmann::json loop_summary_json(const control::ClosedLoopResult& r) {
   nlohmann::json j;
   j["frames"] = r.frames.size();
   j["frames_lost"] = r.frames_lost;
+  j["tracked_frames"] = r.tracked_frames;
+  j["full_detections"] = r.full_detections;
   j["detect_us_p50"] = r.detect_us_p50;
   j["detect_us_p99"] = r.detect_us_p99;
   j["loop_latency_us_p50"] = r.loop_latency_us_p50;

@@ -142,6 +142,7 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
   auto num = [&](const char* key) -> std::string {
     const auto& v = j[key];
     if (v.is_null()) return "n/a";
+    if (v.is_number_integer()) return v.dump();  // counts in full (%.4g made 12345 "1.234e+04")
     char b[64];
     std::snprintf(b, sizeof b, "%.4g", v.get<double>());
     return b;
@@ -163,6 +164,8 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
               num("exposure_to_command_us_max").c_str());
   std::printf("  %s %s / %s\n", label("detect + encoder µs p50/p99").c_str(),
               num("detect_us_p50").c_str(), num("detect_us_p99").c_str());
+  std::printf("  %s %s / %s\n", label("frames tracked / full detections").c_str(),
+              num("tracked_frames").c_str(), num("full_detections").c_str());
   std::printf("  %s %s\n", label("deadline misses (> 1 frame period)").c_str(),
               num("deadline_misses").c_str());
   std::printf("  %s %s\n", label("encoder error µm RMS").c_str(),

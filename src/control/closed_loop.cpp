@@ -614,6 +614,8 @@ Expected<ClosedLoopResult> run_closed_loop(const ClosedLoopConfig& cfg,
     out.first_fault = std::string(loop->first_fault()) +
                       " at t = " + io::format_number(loop->first_fault_t_s()) + " s";
   }
+  out.tracked_frames = loop->frame_encoder().tracking().tracked_frames();
+  out.full_detections = loop->frame_encoder().tracking().full_detections();
   out.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (enc_n > 0) out.encoder_error_um_rms = std::sqrt(enc_sum2 / static_cast<double>(enc_n));
   if (cv_mode && trk_n > 0) {

@@ -150,6 +150,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
+  const detect::TrackingWorkspace& detections = servo->frame_encoder().tracking();
+  const std::uint64_t tracked_before = detections.tracked_frames();  // (the warm-up's)
+  const std::uint64_t full_before = detections.full_detections();
   bool have_first = false;
   double t0 = 0.0, last_t = 0.0, last_arrival = host_now_s();
   std::uint64_t last_id = 0;
@@ -481,6 +484,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   out.loop_latency_us_p50 = res.arrival_to_command.p50_us;
   out.loop_latency_us_p99 = res.arrival_to_command.p99_us;
   out.loop_latency_us_max = res.arrival_to_command.max_us;
+  out.tracked_frames = detections.tracked_frames() - tracked_before;
+  out.full_detections = detections.full_detections() - full_before;
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return res;
 }

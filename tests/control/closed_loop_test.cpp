@@ -76,6 +76,11 @@ TEST(ClosedLoop, ConstantVelocityRunsWithoutFaultAndTracks) {
   EXPECT_LT(*r.feature_velocity_error_pct_max, 1.0);
   EXPECT_GT(r.crossings.size(), 20U);
   EXPECT_FALSE(r.settle_ms_p50);  // not this mode's figure
+  // Every frame detected once: tracked, but for the first (a full detection) and a few more
+  // at most (features entering where no track predicts them).
+  EXPECT_EQ(r.tracked_frames + r.full_detections, r.frames.size());
+  EXPECT_GE(r.full_detections, 1U);
+  EXPECT_LT(r.full_detections, r.frames.size() / 20);
 }
 
 TEST(ClosedLoop, ALostRowBringsTheStageToAControlledStop) {

@@ -110,6 +110,9 @@ struct ClosedLoopResult {
   std::vector<FeatureCrossing> crossings;
   std::vector<StepRecord> steps;
   std::uint64_t frames_lost = 0;  // frames without an ok position
+  // The encoder's detections: in windows around the tracks, or over the whole frame (tracking's
+  // fallback: the first frame, a failed check, a feature entering where no track predicts it).
+  std::uint64_t tracked_frames = 0, full_detections = 0;
   std::uint64_t faults = 0;
   std::string first_fault;  // empty: none
   // Figures (null where they do not apply to the mode).
