@@ -150,8 +150,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
+  // The detections of the servoed frames: the warm-up's rehearsals ran the detector too.
   const detect::TrackingWorkspace& detections = servo->frame_encoder().tracking();
-  const std::uint64_t tracked_before = detections.tracked_frames();  // (the warm-up's)
+  const std::uint64_t tracked_before = detections.tracked_frames();
   const std::uint64_t full_before = detections.full_detections();
   bool have_first = false;
   double t0 = 0.0, last_t = 0.0, last_arrival = host_now_s();
