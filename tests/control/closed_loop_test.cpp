@@ -265,13 +265,10 @@ TEST(ServoLoop, ABrakeWhoseNextCommandIsLateEndsAtRest) {
   EXPECT_GT(r.lowest_velocity_um_s, -sim::StageConfig{}.x.stick_velocity_um_s);
 }
 
-// A hold of 60 periods without a frame, at 20 mm/s: the brake stops the stage in ~10 ms and then
-// commands nothing; it must not start again (it did when it took the encoder's prediction each
-// tick: more commands than the prediction keeps, and the motion of the first ones went missing).
 // A fault in the middle of a move, here frames-lost after periods skipped while the move
 // accelerates: the controlled stop's brake is sized for the velocity the stage has when the brake
-// acts, the encoder's prediction (the last measurement and the forces commanded since), not the
-// last measured one.
+// acts, the encoder's prediction (the last measurement and the forces commanded since). (For the
+// last measured one, from before the four skips, the stage still moved at 11 mm/s 30 ms on.)
 TEST(ServoLoop, AFaultMidMoveBrakesFromTheVelocityWhenTheBrakeActs) {
   const ClosedLoopConfig c = short_run(LoopMode::kStopAndGo, 1.0);
   LoopRig rig(c);
@@ -309,6 +306,9 @@ TEST(ServoLoop, AFaultMidMoveBrakesFromTheVelocityWhenTheBrakeActs) {
   EXPECT_LT(speed_after, sim::StageConfig{}.x.stick_velocity_um_s);
 }
 
+// A hold of 60 periods without a frame, at 20 mm/s: the brake stops the stage in ~10 ms and then
+// commands nothing; it must not start again (it did when it took the encoder's prediction each
+// tick: more commands than the prediction keeps, and the motion of the first ones went missing).
 TEST(ServoLoop, ALongHoldStaysAtRest) {
   Stall stall;
   stall.periods = 60;
