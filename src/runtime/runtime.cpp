@@ -160,7 +160,16 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   double first_exposure = 0.0, last_exposure = 0.0;
   std::uint64_t id_span = 0, dropped = 0;
   int rest_frames = 0;
-  enum class End { kDuration, kCamera, kRecording, kInterrupt, kFault } end = End::kDuration;
+  enum class End {
+    kDuration,
+    kCamera,
+    kStamp,
+    kRecording,
+    kInterrupt,
+    kFault
+  } end = End::kDuration;
+  double stamp_ahead_ms = 0.0;  // End::kStamp: how far after its arrival the frame was stamped
+  std::uint64_t stamp_id = 0;
   auto push = [&](const LogRecord& r) {
     if (!ring.push(r)) ++dropped;
   };
@@ -293,6 +302,19 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     camera::ExposureTruth tr;
     const bool known = truth != nullptr && truth->truth(frame.frame_id, tr);
     const double exposure = known ? tr.exposure_s : frame.exposure_s;
+    // A frame cannot arrive before its exposure. One stamped more than a period after it came
+    // has a time stamp that jumped (the camera's clock; the virtual camera's, Aravis' fake one,
+    // counts and stamps its frames on the host's real-time clock), and neither its time nor its id
+    // gap can be trusted: the run ends as for a camera gone, braked on the host clock. (Taken at
+    // its word, a frame stamped 106 ms ahead, its id 108 ahead, was 107 frames lost, and the
+    // stop's brake, dated from its time, held its first force for the 95 ms that followed.)
+    if (exposure > frame.arrival_s + T) {
+      stamp_ahead_ms = (exposure - frame.arrival_s) * 1e3;
+      stamp_id = frame.frame_id;
+      source.release();
+      if (end == End::kDuration) end = End::kStamp;
+      break;
+    }
     const bool after_first = have_first;
     if (!have_first) {
       have_first = true;
@@ -386,26 +408,38 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   const char* stopped = stage != nullptr ? "the stage was stopped" : "the loop stopped (no drive)";
   // No more frames (the camera is gone) but the stage may be moving: the controlled stop on
   // the host clock, one command per frame period.
-  if (end == End::kCamera) {
+  // A camera whose time stamps jumped, likewise, from its last frame that could be trusted.
+  if (end == End::kCamera || end == End::kStamp) {
+    const char* fault = end == End::kCamera ? "camera-lost" : "time-stamp-jump";
     const double since_ms = (host_now_s() - last_arrival) * 1e3;
-    servo->stop("camera-lost", last_t);
+    servo->stop(fault, last_t);
     send(servo->output(), -std::numeric_limits<double>::infinity());  // the brake acts at once
     char wd[32];
     std::snprintf(wd, sizeof wd, "%.3g", cfg.watchdog_periods);
-    res.stop_reason =
-        have_first
-            ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) + " ms after frame " +
-                  std::to_string(last_id) + ": it disappeared (silent beyond the " +
-                  std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) + " ms hold); " +
-                  (stage != nullptr ? "the stage was braked from " + std::string(wd) +
-                                          " frame periods on and stopped"
-                                    : std::string(stopped))
-            : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
+    if (end == End::kStamp) {
+      char ahead[32];
+      std::snprintf(ahead, sizeof ahead, "%.4g", stamp_ahead_ms);
+      res.stop_reason = "camera: frame " + std::to_string(stamp_id) + " was stamped " + ahead +
+                        " ms after it arrived: its clock jumped; " +
+                        (stage != nullptr ? "the stage was braked and stopped" : stopped);
+    } else {
+      res.stop_reason =
+          have_first
+              ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) +
+                    " ms after frame " + std::to_string(last_id) +
+                    ": it disappeared (silent beyond the " +
+                    std::to_string(static_cast<int>(std::lround(cfg.hold_s * 1e3))) +
+                    " ms hold); " +
+                    (stage != nullptr ? "the stage was braked from " + std::string(wd) +
+                                            " frame periods on and stopped"
+                                      : std::string(stopped))
+              : "camera: no first frame within " + std::to_string(cfg.first_frame_timeout_s) + " s";
+    }
     double t = last_t;
     for (int i = 0; i < 20000; ++i) {
       std::this_thread::sleep_for(std::chrono::duration<double>(T));
       t += T;
-      servo->stop("camera-lost", t);
+      servo->stop(fault, t);
       send(servo->output(), -std::numeric_limits<double>::infinity());
       rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
       if (rest_frames >= 5) break;
