@@ -168,7 +168,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     kInterrupt,
     kFault
   } end = End::kDuration;
-  double stamp_ahead_ms = 0.0;  // End::kStamp: how far after its arrival the frame was stamped
+  bool stamp_jumped = false;    // a frame came stamped after its arrival (see below)
+  double stamp_ahead_ms = 0.0;  // by how much
   std::uint64_t stamp_id = 0;
   auto push = [&](const LogRecord& r) {
     if (!ring.push(r)) ++dropped;
@@ -309,6 +310,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
     // its word, a frame stamped 106 ms ahead, its id 108 ahead, was 107 frames lost, and the
     // stop's brake, dated from its time, held its first force for the 95 ms that followed.)
     if (exposure > frame.arrival_s + T) {
+      stamp_jumped = true;
       stamp_ahead_ms = (exposure - frame.arrival_s) * 1e3;
       stamp_id = frame.frame_id;
       source.release();
@@ -408,8 +410,9 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   const char* stopped = stage != nullptr ? "the stage was stopped" : "the loop stopped (no drive)";
   // No more frames (the camera is gone) but the stage may be moving: the controlled stop on
   // the host clock, one command per frame period.
-  // A camera whose time stamps jumped, likewise, from its last frame that could be trusted.
-  if (end == End::kCamera || end == End::kStamp) {
+  // A camera whose time stamps jumped, likewise, from its last frame that could be trusted (and
+  // so too a stop under way when that frame came: its frames' times can no longer be trusted).
+  if (end == End::kCamera || stamp_jumped) {
     const char* fault = end == End::kCamera ? "camera-lost" : "time-stamp-jump";
     const double since_ms = (host_now_s() - last_arrival) * 1e3;
     servo->stop(fault, last_t);
@@ -422,7 +425,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       res.stop_reason = "camera: frame " + std::to_string(stamp_id) + " was stamped " + ahead +
                         " ms after it arrived: its clock jumped; " +
                         (stage != nullptr ? "the stage was braked and stopped" : stopped);
-    } else {
+    } else if (end == End::kCamera) {
       res.stop_reason =
           have_first
               ? "camera: no frame for " + std::to_string(since_ms).substr(0, 5) +
@@ -444,7 +447,8 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
       rest_frames = at_rest(servo->output().force_n) ? rest_frames + 1 : 0;
       if (rest_frames >= 5) break;
     }
-  } else if (end == End::kRecording) {
+  }
+  if (end == End::kRecording) {
     res.stop_reason = "the recording ended: its " + std::to_string(id_span + 1) + " frames played";
   } else if (end == End::kInterrupt) {
     res.stop_reason = std::string("interrupted: ") + stopped;
