@@ -19,6 +19,7 @@
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/live_stage.hpp"
+#include "scripted_source.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -284,14 +285,14 @@ TEST(Runtime, AnInterruptStopsTheStageSafely) {
 // stage's position at their exposure and handed over 0.3 ms after it, but for frame `late_id`:
 // handed over `late_s` after its exposure, whatever the loop's timeout (the loop thread held up
 // with the camera's, as a busy host does), and nothing exposed for `silent_periods` periods after.
-class ScriptedCamera final : public camera::FrameSource, public camera::TruthSource {
+class ScriptedCamera final : public testing::ScriptedSource, public camera::TruthSource {
  public:
   ScriptedCamera(const control::ClosedLoopConfig& loop, std::uint64_t late_id, double late_s,
                  std::uint64_t silent_periods)
-      : renderer_(sim::CameraSimulator::create(loop.scene).value()),
+      : testing::ScriptedSource(1.0 / loop.scene.camera.fps),
+        renderer_(sim::CameraSimulator::create(loop.scene).value()),
         stage_(loop.stage),
         image_(loop.scene.camera.width_px, loop.scene.camera.height_px),
-        period_s_(1.0 / loop.scene.camera.fps),
         late_id_(late_id),
         late_s_(late_s),
         silent_periods_(silent_periods),
@@ -299,12 +300,12 @@ class ScriptedCamera final : public camera::FrameSource, public camera::TruthSou
   sim::LiveStage& stage() { return stage_; }
 
   Expected<void> start() override {
-    start_s_ = camera::host_now_s() + period_s_;
+    start_s_ = camera::host_now_s() + frame_period_s();
     return {};
   }
   camera::FrameStatus next(camera::Frame& frame, double timeout_s) noexcept override {
     if (id_ + 1 >= kFrames) return camera::FrameStatus::kClosed;
-    const double exposure = start_s_ + static_cast<double>(slot_) * period_s_;
+    const double exposure = start_s_ + static_cast<double>(slot_) * frame_period_s();
     const double arrival = exposure + (id_ + 1 == late_id_ ? late_s_ : 0.3e-3);
     const double until = camera::host_now_s() + timeout_s;
     if (arrival > until && id_ + 1 != late_id_) {
@@ -327,10 +328,6 @@ class ScriptedCamera final : public camera::FrameSource, public camera::TruthSou
     slot_ += id_ == late_id_ ? 1 + silent_periods_ : 1;
     return frame.status;
   }
-  void release() noexcept override {}
-  void stop() noexcept override {}
-  [[nodiscard]] camera::SourceCounters counters() const noexcept override { return {}; }
-  [[nodiscard]] double frame_period_s() const noexcept override { return period_s_; }
   bool truth(std::uint64_t frame_id, camera::ExposureTruth& out) const noexcept override {
     if (frame_id == 0 || frame_id > id_) return false;
     out = truth_[frame_id];
@@ -347,7 +344,6 @@ class ScriptedCamera final : public camera::FrameSource, public camera::TruthSou
   sim::CameraSimulator renderer_;
   sim::LiveStage stage_;
   Image image_;
-  double period_s_;
   std::uint64_t late_id_;
   double late_s_;
   std::uint64_t silent_periods_;

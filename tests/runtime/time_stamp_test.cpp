@@ -11,6 +11,7 @@
 
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/runtime/runtime.hpp"
+#include "scripted_source.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -18,7 +19,7 @@ namespace {
 // A live source of blank frames on a regular grid of arrivals (so that the warm-up settles
 // whatever the host), whose first frame after the warm-up's `regular` ones is stamped `ahead_s`
 // after its arrival, its id `id_jump` after the one before.
-class JumpingSource final : public camera::FrameSource {
+class JumpingSource final : public testing::ScriptedSource {
  public:
   JumpingSource(int width, int height, std::uint64_t regular, double ahead_s, std::uint64_t id_jump)
       : image_(width, height), regular_(regular), ahead_s_(ahead_s), id_jump_(id_jump) {}
@@ -39,10 +40,6 @@ class JumpingSource final : public camera::FrameSource {
     frame.status = camera::FrameStatus::kOk;
     return frame.status;
   }
-  void release() noexcept override {}
-  void stop() noexcept override {}
-  [[nodiscard]] camera::SourceCounters counters() const noexcept override { return {}; }
-  [[nodiscard]] double frame_period_s() const noexcept override { return 1e-3; }
 
  private:
   Image image_;

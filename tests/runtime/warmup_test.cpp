@@ -10,16 +10,16 @@
 #include <thread>
 
 #include "kiloservo/runtime/runtime.hpp"
+#include "scripted_source.hpp"
 
 namespace kiloservo::runtime {
 namespace {
 
 // A live source that either sends nothing or frames that never count as regular (incomplete,
 // two periods apart: each wait takes 2 ms of the 1 ms period).
-class UnsettledSource final : public camera::FrameSource {
+class UnsettledSource final : public testing::ScriptedSource {
  public:
   explicit UnsettledSource(bool sends) : sends_(sends) {}
-  Expected<void> start() override { return {}; }
   camera::FrameStatus next(camera::Frame& frame, double timeout_s) noexcept override {
     std::this_thread::sleep_for(std::chrono::duration<double>(std::min(timeout_s, 2e-3)));
     if (!sends_) return camera::FrameStatus::kTimeout;
@@ -29,10 +29,6 @@ class UnsettledSource final : public camera::FrameSource {
     frame.status = camera::FrameStatus::kIncomplete;
     return frame.status;
   }
-  void release() noexcept override {}
-  void stop() noexcept override {}
-  [[nodiscard]] camera::SourceCounters counters() const noexcept override { return {}; }
-  [[nodiscard]] double frame_period_s() const noexcept override { return 1e-3; }
 
  private:
   bool sends_;
