@@ -12,14 +12,10 @@
 #include <optional>
 #include <string>
 #include <thread>
-#include <vector>
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/camera/virtual_camera.hpp"
-#include "kiloservo/core/image.hpp"
-#include "kiloservo/sim/camera_simulator.hpp"
-#include "kiloservo/sim/live_stage.hpp"
-#include "scripted_source.hpp"
+#include "rendered_camera.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -281,77 +277,6 @@ TEST(Runtime, AnInterruptStopsTheStageSafely) {
   EXPECT_LT(norm(v), 10.0);
 }
 
-// A camera on a script, without GigE Vision: frames on the frame period's grid, rendered at the
-// stage's position at their exposure and handed over 0.3 ms after it, but for frame `late_id`:
-// handed over `late_s` after its exposure, whatever the loop's timeout (the loop thread held up
-// with the camera's, as a busy host does), and nothing exposed for `silent_periods` periods after.
-class ScriptedCamera final : public testing::ScriptedSource, public camera::TruthSource {
- public:
-  ScriptedCamera(const control::ClosedLoopConfig& loop, std::uint64_t late_id, double late_s,
-                 std::uint64_t silent_periods)
-      : testing::ScriptedSource(1.0 / loop.scene.camera.fps),
-        renderer_(sim::CameraSimulator::create(loop.scene).value()),
-        stage_(loop.stage),
-        image_(loop.scene.camera.width_px, loop.scene.camera.height_px),
-        late_id_(late_id),
-        late_s_(late_s),
-        silent_periods_(silent_periods),
-        truth_(kFrames) {}
-  sim::LiveStage& stage() { return stage_; }
-
-  Expected<void> start() override {
-    start_s_ = camera::host_now_s() + frame_period_s();
-    return {};
-  }
-  camera::FrameStatus next(camera::Frame& frame, double timeout_s) noexcept override {
-    if (id_ + 1 >= kFrames) return camera::FrameStatus::kClosed;
-    const double exposure = start_s_ + static_cast<double>(slot_) * frame_period_s();
-    const double arrival = exposure + (id_ + 1 == late_id_ ? late_s_ : 0.3e-3);
-    const double until = camera::host_now_s() + timeout_s;
-    if (arrival > until && id_ + 1 != late_id_) {
-      sleep_until(until);
-      return camera::FrameStatus::kTimeout;
-    }
-    sleep_until(exposure);
-    camera::ExposureTruth& truth = truth_[++id_];
-    Vec2 acceleration;
-    stage_.state(exposure, truth.stage_um, truth.velocity_um_s, acceleration);
-    truth.exposure_s = exposure;
-    renderer_.render(truth.stage_um, truth.velocity_um_s, id_, image_.view());
-    sleep_until(arrival);
-    frame.image = image_.view();
-    frame.frame_id = id_;
-    frame.exposure_s = exposure;
-    frame.arrival_s = camera::host_now_s();
-    frame.missed_before = 0;
-    frame.status = camera::FrameStatus::kOk;
-    slot_ += id_ == late_id_ ? 1 + silent_periods_ : 1;
-    return frame.status;
-  }
-  bool truth(std::uint64_t frame_id, camera::ExposureTruth& out) const noexcept override {
-    if (frame_id == 0 || frame_id > id_) return false;
-    out = truth_[frame_id];
-    return true;
-  }
-
- private:
-  static constexpr std::uint64_t kFrames = 5000;
-  static void sleep_until(double host_s) {
-    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(
-        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-            std::chrono::duration<double>(host_s))));
-  }
-  sim::CameraSimulator renderer_;
-  sim::LiveStage stage_;
-  Image image_;
-  std::uint64_t late_id_;
-  double late_s_;
-  std::uint64_t silent_periods_;
-  std::vector<camera::ExposureTruth> truth_;
-  double start_s_ = 0.0;
-  std::uint64_t slot_ = 0, id_ = 0;
-};
-
 // A frame handed over 2.5 periods after its exposure, then 6 periods without one: the loop
 // handles it at once, skips the next periods on time, up to the three it bridges, and brakes when
 // its watchdog (3 periods from that frame's arrival) expires; the frames that come again are
@@ -362,7 +287,11 @@ TEST(Runtime, AFrameHandedOverLateBeforeASilenceIsAStallNotFramesLost) {
   std::optional<RuntimeResult> best;
   for (int attempt = 0; attempt < 3 && !(best && best->stop_reason.empty()); ++attempt) {
     RuntimeConfig rc = base_config(0.6);
-    ScriptedCamera camera(rc.loop, 320, 2.5 * 1e-3, 6);
+    testing::CameraScript script;
+    script.late_id = script.silent_after_id = 320;
+    script.late_s = 2.5e-3;
+    script.silent_periods = 6;
+    testing::RenderedCamera camera(rc.loop, script);
     auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
     ASSERT_TRUE(r) << r.error().what();
     std::printf("attempt %d: %llu stalls, %llu resumed, stop: %s\n", attempt,

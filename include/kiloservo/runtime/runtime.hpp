@@ -49,7 +49,7 @@
 // Every brake is in the log (status "hold" / the fault) and counted in the result.
 //
 // Real-time contract: run_runtime() sets up (allocates the ring and the report), then the loop
-// allocates nothing per frame (tests/runtime checks it).
+// allocates nothing per frame (tests/runtime/loop_allocation_test.cpp checks it).
 #pragma once
 
 #include <atomic>
