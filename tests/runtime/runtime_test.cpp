@@ -114,28 +114,6 @@ TEST(Runtime, TheLoopTracksOnTheVirtualCameraWithoutEncoderSlip) {
   EXPECT_GT(moved, 10000.0);  // at 20 mm/s: more than 10 mm after the run-up
 }
 
-TEST(Runtime, ACameraThatDisappearsStopsTheStage) {
-  RuntimeConfig rc = base_config(5.0);
-  Rig rig = make_rig(rc, "127.0.0.1", "KSR2");
-  ASSERT_TRUE(rig.cam);
-  std::thread killer([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(900));
-    rig.vc->shut_down();
-  });
-  auto r = run_runtime(rc, *rig.cam, &rig.vc->stage(), rig.vc.get(), nullptr);
-  killer.join();
-  ASSERT_TRUE(r) << r.error().what();
-  EXPECT_NE(r->stop_reason.find("camera: no frame for"), std::string::npos) << r->stop_reason;
-  EXPECT_GE(r->loop.faults, 1u);
-  // The brake ends with the forces at zero; friction takes the rest (the model brake is open
-  // loop, so a little speed may be left): at rest soon after.
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  Vec2 p, v, a;
-  rig.vc->stage().state(camera::host_now_s(), p, v, a);
-  std::printf("%s; stage speed 0.1 s later: %.3f µm/s\n", r->stop_reason.c_str(), norm(v));
-  EXPECT_LT(norm(v), 10.0);  // braked from 20 mm/s
-}
-
 // The camera goes silent for good: the brake is commanded from the watchdog on (within three
 // frame periods of the last frame, unless the loop thread itself was held up, which it reports),
 // the run ends saying the camera disappeared, and the stage is at rest.
@@ -152,9 +130,11 @@ TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) 
   killer.join();
   ASSERT_TRUE(r) << r.error().what();
   std::printf("%s\n", r->stop_reason.c_str());
+  EXPECT_NE(r->stop_reason.find("camera: no frame for"), std::string::npos) << r->stop_reason;
   EXPECT_NE(r->stop_reason.find("disappeared"), std::string::npos) << r->stop_reason;
   EXPECT_NE(r->stop_reason.find("braked from 2.5 frame periods"), std::string::npos);
   EXPECT_GE(r->camera_stalls, 1u);
+  EXPECT_GE(r->loop.faults, 1u);
   // The first brake command after the last frame, from the log.
   const auto& frames = r->loop.frames;
   std::size_t last_frame = 0;
@@ -181,10 +161,13 @@ TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) 
                 std::string(frames[i].status) == "camera-lost")
         << i << ": " << frames[i].status;
   }
+  // The brake ends with the forces at zero; friction takes the rest (the model brake is open
+  // loop, so a little speed may be left): at rest soon after.
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   Vec2 p, v, a;
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
-  EXPECT_LT(norm(v), 10.0);
+  std::printf("stage speed 0.1 s later: %.3f µm/s\n", norm(v));
+  EXPECT_LT(norm(v), 10.0);  // braked from 20 mm/s
 }
 
 // Stalls the camera once it has served `frames` frames (servoing by then: the warm-up is 20), or
