@@ -187,6 +187,118 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
   std::printf("\n");
 }
 
+// The frame source that --camera names: the virtual camera (and its stage, which the loop drives),
+// a camera through Aravis, or image files.
+struct Camera {
+  std::unique_ptr<camera::VirtualCamera> virtual_camera;
+  std::unique_ptr<camera::FrameSource> source;
+  camera::AravisCamera* aravis = nullptr;  // the source, when Aravis streams it
+  camera::AravisConfig aravis_config;
+  sim::LiveStage* stage = nullptr;
+  std::string text;  // for the summary
+};
+
+Expected<Camera> open_camera(const RunJob& job, const Config& config, int camera_cpu) {
+  Camera c;
+  const auto& cam = config.scene.camera;
+  camera::AravisConfig& ac = c.aravis_config;
+  ac.width_px = cam.width_px;
+  ac.height_px = cam.height_px;
+  ac.fps = cam.fps;
+  ac.exposure_us = cam.exposure_s * 1e6;
+  ac.packet_size_bytes = job.packet_size_bytes;
+  ac.poll_s = job.poll_us * 1e-6;
+  // The receiving thread above the loop (it must not be starved), the virtual camera at the loop's.
+  if (job.realtime.fifo_priority > 0) {
+    ac.stream_fifo_priority = std::min(99, job.realtime.fifo_priority + 1);
+  }
+  const auto take = [&c](std::unique_ptr<camera::AravisCamera> a) {
+    c.aravis = a.get();
+    c.source = std::move(a);
+  };
+  if (job.camera == "virtual") {
+    camera::VirtualCameraConfig vc;
+    vc.scene = config.scene;
+    vc.stage = config.stage;
+    vc.interface_address = job.interface_address;
+    vc.packet_loss = job.packet_loss;
+    vc.fifo_priority = job.realtime.fifo_priority;
+    vc.cpu = camera_cpu;
+    auto v = camera::VirtualCamera::create(vc);
+    if (!v) return v.error();
+    c.virtual_camera = std::move(*v);
+    ac.id = c.virtual_camera->address();
+    ac.offset_x_px = 0;
+    ac.offset_y_px = 0;
+    // Aravis 0.8's fake camera answers no packet resend request (GVCP PACKETRESEND is not among
+    // its commands): none asked, and on loopback a frame's packets come together, so one that
+    // misses a packet is given up 0.3 ms after, not held 1.5 periods for a resend.
+    ac.packet_resend = false;
+    ac.frame_retention_s = 3e-4;
+    auto a = camera::AravisCamera::open(ac);
+    if (!a) return a.error();
+    c.text =
+        "virtual (" + c.virtual_camera->device_id() + " on " + ac.id + "): " + (*a)->describe();
+    take(std::move(*a));
+    c.stage = &c.virtual_camera->stage();
+  } else if (job.camera.rfind("aravis:", 0) == 0) {
+    ac.id = job.camera.substr(7);
+    auto a = camera::AravisCamera::open(ac);
+    if (!a) return a.error();
+    c.text = job.camera + ": " + (*a)->describe();
+    take(std::move(*a));
+  } else if (job.camera.rfind("files:", 0) == 0) {
+    auto f = camera::FileSource::create(job.camera.substr(6), cam.fps);
+    if (!f) return f.error();
+    c.text = job.camera + " (" + std::to_string((*f)->size()) + " images)";
+    c.source = std::move(*f);
+  } else {
+    return Error("--camera " + job.camera + ": must be virtual, aravis:ID or files:GLOB");
+  }
+  return c;
+}
+
+// The real-time settings of the camera's side (its threads, the loop's polling), into the run's.
+void add_camera_realtime(const RunJob& job, const Camera& c, int camera_cpu,
+                         runtime::RealtimeReport& report) {
+  if (c.virtual_camera && c.virtual_camera->priority_refused()) {
+    report.warnings.push_back("virtual camera thread: SCHED_FIFO or CPU refused");
+  } else if (c.virtual_camera && job.realtime.fifo_priority > 0) {
+    report.active.push_back(
+        "virtual camera thread SCHED_FIFO priority " + std::to_string(job.realtime.fifo_priority) +
+        (camera_cpu >= 0 ? ", on CPU " + std::to_string(camera_cpu) : std::string()));
+  }
+  const camera::AravisConfig& ac = c.aravis_config;
+  if (c.aravis != nullptr) {
+    if (auto w = c.aravis->stream_warning(); !w.empty()) {
+      report.warnings.push_back(w);
+    } else if (ac.stream_fifo_priority > 0) {
+      report.active.push_back("Aravis receiving thread SCHED_FIFO priority " +
+                              std::to_string(ac.stream_fifo_priority));
+    }
+    if (ac.poll_s > 0.0) {
+      report.active.push_back("the loop polls for each frame from " +
+                              std::to_string(static_cast<int>(job.poll_us)) +
+                              " µs before it is due");
+    }
+  }
+}
+
+// summary.json, log.csv and the plots into DIR, each file whole or not at all.
+Error write_report(const runtime::RuntimeResult& r, const nlohmann::json& summary,
+                   const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return Error("--report " + dir + ": " + ec.message());
+  Error errors;
+  if (auto w = io::write_file_atomically(dir + "/summary.json", summary.dump(2) + "\n"); !w) {
+    errors.merge(w.error());
+  }
+  if (auto w = io::write_file_atomically(dir + "/log.csv", log_csv(r)); !w) errors.merge(w.error());
+  errors.merge(write_plots(r, dir));
+  return errors;
+}
+
 }  // namespace
 
 int run_loop_job(const RunJob& job) {
@@ -197,12 +309,17 @@ int run_loop_job(const RunJob& job) {
   rc.loop.scene = config->scene;
   rc.loop.stage = config->stage;
   rc.loop.control = config->control;
-  const std::string mode = job.mode.empty() ? config->task.mode : job.mode;
-  if (mode != "stop-and-go" && mode != "constant-velocity") {
-    return report(cmd, Error("--mode " + mode + ": must be stop-and-go or constant-velocity"));
+  RunJob j2 = job;
+  j2.mode = job.mode.empty() ? config->task.mode : job.mode;
+  if (j2.mode != "stop-and-go" && j2.mode != "constant-velocity") {
+    return report(cmd, Error("--mode " + j2.mode + ": must be stop-and-go or constant-velocity"));
   }
-  rc.loop.mode =
-      mode == "stop-and-go" ? control::LoopMode::kStopAndGo : control::LoopMode::kConstantVelocity;
+  if (job.packet_loss > 0.0 && job.camera != "virtual") {
+    return report(cmd, Error("--packet-loss " + io::format_number(job.packet_loss) +
+                             ": only the virtual camera can inject packet loss"));
+  }
+  rc.loop.mode = j2.mode == "stop-and-go" ? control::LoopMode::kStopAndGo
+                                          : control::LoopMode::kConstantVelocity;
   rc.loop.velocity_um_s = config->task.velocity_um_s;
   rc.loop.duration_s = job.duration_s;
   // Lost or incomplete frames in a row before a controlled stop. The encoder predicts across them
@@ -218,135 +335,47 @@ int run_loop_job(const RunJob& job) {
     camera_cpu = 0;
     rc.realtime.cpu = static_cast<int>(cpus) - 1;
   }
-  RunJob j2 = job;
-  j2.mode = mode;
 
-  std::unique_ptr<camera::VirtualCamera> virtual_camera;
-  std::unique_ptr<camera::FrameSource> source;
-  sim::LiveStage* stage = nullptr;
-  std::string camera_text;
-  const auto& cam = config->scene.camera;
-  camera::AravisConfig ac;
-  ac.width_px = cam.width_px;
-  ac.height_px = cam.height_px;
-  ac.fps = cam.fps;
-  ac.exposure_us = cam.exposure_s * 1e6;
-  ac.packet_size_bytes = job.packet_size_bytes;
-  ac.poll_s = job.poll_us * 1e-6;
-  // The receiving thread above the loop (it must not be starved), the virtual camera at the loop's.
-  if (job.realtime.fifo_priority > 0)
-    ac.stream_fifo_priority = std::min(99, job.realtime.fifo_priority + 1);
-  if (job.camera == "virtual") {
-    camera::VirtualCameraConfig vc;
-    vc.scene = config->scene;
-    vc.stage = config->stage;
-    vc.interface_address = job.interface_address;
-    vc.packet_loss = job.packet_loss;
-    vc.fifo_priority = job.realtime.fifo_priority;
-    vc.cpu = camera_cpu;
-    auto v = camera::VirtualCamera::create(vc);
-    if (!v) return report(cmd, v.error());
-    virtual_camera = std::move(*v);
-    ac.id = virtual_camera->address();
-    ac.offset_x_px = 0;
-    ac.offset_y_px = 0;
-    // Aravis 0.8's fake camera answers no packet resend request (GVCP PACKETRESEND is not among
-    // its commands): none asked, and on loopback a frame's packets come together, so one that
-    // misses a packet is given up 0.3 ms after, not held 1.5 periods for a resend.
-    ac.packet_resend = false;
-    ac.frame_retention_s = 3e-4;
-    auto a = camera::AravisCamera::open(ac);
-    if (!a) return report(cmd, a.error());
-    camera_text =
-        "virtual (" + virtual_camera->device_id() + " on " + ac.id + "): " + (*a)->describe();
-    source = std::move(*a);
-    stage = &virtual_camera->stage();
-  } else if (job.camera.rfind("aravis:", 0) == 0) {
-    if (job.packet_loss > 0.0) {
-      return report(cmd, Error("--packet-loss " + std::to_string(job.packet_loss) +
-                               ": only the virtual camera can inject packet loss"));
-    }
-    ac.id = job.camera.substr(7);
-    auto a = camera::AravisCamera::open(ac);
-    if (!a) return report(cmd, a.error());
-    camera_text = job.camera + ": " + (*a)->describe();
-    source = std::move(*a);
+  auto camera = open_camera(job, *config, camera_cpu);
+  if (!camera) return report(cmd, camera.error());
+  Camera& c = *camera;
+  if (c.aravis != nullptr && c.stage == nullptr) {
     std::fprintf(stderr,
                  "kiloservo %s: no stage drive is connected: the forces are computed and logged, "
                  "not applied\n",
                  cmd.c_str());
-  } else if (job.camera.rfind("files:", 0) == 0) {
-    auto f = camera::FileSource::create(job.camera.substr(6), cam.fps);
-    if (!f) return report(cmd, f.error());
-    camera_text = job.camera + " (" + std::to_string((*f)->size()) + " images)";
-    source = std::move(*f);
-  } else {
-    return report(cmd,
-                  Error("--camera " + job.camera + ": must be virtual, aravis:ID or files:GLOB"));
   }
-  if (job.packet_loss > 0.0 && job.camera != "virtual") {
-    return report(cmd, Error("--packet-loss: only with --camera virtual"));
-  }
-  std::fprintf(stderr, "kiloservo %s: %s, %g s\n", cmd.c_str(), camera_text.c_str(),
-               job.duration_s);
+  std::fprintf(stderr, "kiloservo %s: %s, %g s\n", cmd.c_str(), c.text.c_str(), job.duration_s);
   g_interrupted.store(false);
   auto previous = std::signal(SIGINT, on_sigint);
-  auto result = runtime::run_runtime(rc, *source, stage, virtual_camera.get(), &g_interrupted);
+  auto result =
+      runtime::run_runtime(rc, *c.source, c.stage, c.virtual_camera.get(), &g_interrupted);
   std::signal(SIGINT, previous);
   if (!result) return report(cmd, result.error());
-  if (auto* a = dynamic_cast<camera::AravisCamera*>(source.get()); a != nullptr) {
-    if (auto w = a->stream_warning(); !w.empty()) result->realtime.warnings.push_back(w);
-  }
-  if (virtual_camera && virtual_camera->priority_refused()) {
-    result->realtime.warnings.push_back("virtual camera thread: SCHED_FIFO or CPU refused");
-  }
-  if (virtual_camera && job.realtime.fifo_priority > 0 && !virtual_camera->priority_refused()) {
-    result->realtime.active.push_back(
-        "virtual camera thread SCHED_FIFO priority " + std::to_string(job.realtime.fifo_priority) +
-        (camera_cpu >= 0 ? ", on CPU " + std::to_string(camera_cpu) : std::string()));
-  }
-  if (ac.stream_fifo_priority > 0 && source && dynamic_cast<camera::AravisCamera*>(source.get()) &&
-      dynamic_cast<camera::AravisCamera*>(source.get())->stream_warning().empty()) {
-    result->realtime.active.push_back("Aravis receiving thread SCHED_FIFO priority " +
-                                      std::to_string(ac.stream_fifo_priority));
-  }
-  if (ac.poll_s > 0.0 && dynamic_cast<camera::AravisCamera*>(source.get()) != nullptr) {
-    result->realtime.active.push_back("the loop polls for each frame from " +
-                                      std::to_string(static_cast<int>(job.poll_us)) +
-                                      " µs before it is due");
-  }
-  const std::uint64_t kicks = virtual_camera ? virtual_camera->kicks() : 0;
-  camera::AravisCamera::StreamStatistics stream_stats;
-  if (auto* a = dynamic_cast<camera::AravisCamera*>(source.get()); a != nullptr) {
-    stream_stats = a->stream_statistics();
-  }
-  source.reset();
-  virtual_camera.reset();
+  add_camera_realtime(job, c, camera_cpu, result->realtime);
+  const std::uint64_t kicks = c.virtual_camera ? c.virtual_camera->kicks() : 0;
+  const camera::AravisCamera::StreamStatistics stream_stats =
+      c.aravis != nullptr ? c.aravis->stream_statistics()
+                          : camera::AravisCamera::StreamStatistics{};
+  c.aravis = nullptr;
+  c.source.reset();
+  c.virtual_camera.reset();
   for (const auto& w : result->realtime.warnings) {
     std::fprintf(stderr, "kiloservo %s: warning: %s\n", cmd.c_str(), w.c_str());
   }
-  auto summary = summary_json(*result, j2, camera_text, rc.hold_s);
+  auto summary = summary_json(*result, j2, c.text, rc.hold_s);
   if (job.camera == "virtual") summary["virtual_camera_kicks"] = kicks;
   summary["packets_missing"] = stream_stats.missing_packets;
   summary["packets_resent"] = stream_stats.resent_packets;
-  summary["packet_resend"] = ac.packet_resend;
+  summary["packet_resend"] = c.aravis_config.packet_resend;
   if (!job.report.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(job.report, ec);
-    if (ec) return report(cmd, Error("--report " + job.report + ": " + ec.message()));
-    Error errors;
-    if (auto w = io::write_file_atomically(job.report + "/summary.json", summary.dump(2) + "\n");
-        !w)
-      errors.merge(w.error());
-    if (auto w = io::write_file_atomically(job.report + "/log.csv", log_csv(*result)); !w)
-      errors.merge(w.error());
-    errors.merge(write_plots(*result, job.report));
-    if (!errors.empty()) return report(cmd, errors);
+    if (Error e = write_report(*result, summary, job.report); !e.empty()) return report(cmd, e);
   }
   if (job.table) {
     print_table(*result, summary);
-    if (!job.report.empty())
+    if (!job.report.empty()) {
       std::printf("  report: %s/{summary.json,log.csv,time.png}\n\n", job.report.c_str());
+    }
   } else {
     std::cout << summary.dump(2) << '\n';
   }
