@@ -23,7 +23,6 @@ namespace kiloservo::runtime {
 namespace {
 
 using camera::FrameStatus;
-using camera::host_now_s;
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 constexpr double kNow = -std::numeric_limits<double>::infinity();  // send(): as soon as sent
 
@@ -135,14 +134,14 @@ std::optional<Error> settle(const RuntimeConfig& cfg, camera::FrameSource& sourc
                             control::ServoLoop& servo, const std::atomic<bool>* interrupt,
                             const std::optional<CpuTimes>& cpu_at_start) {
   const double T = 1.0 / cfg.loop.scene.camera.fps;
-  const double start = host_now_s();
+  const double start = source.now_s();
   camera::Frame frame;
   bool any = false;
   int steady = 0;
   double previous = -1.0;
   while (steady < cfg.warmup_frames) {
     const double left =
-        start + (any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) - host_now_s();
+        start + (any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) - source.now_s();
     if (left <= 0.0 || (interrupt != nullptr && interrupt->load())) break;
     const FrameStatus st = source.next(frame, std::min(left, 0.5));
     if (st == FrameStatus::kClosed) break;
@@ -186,7 +185,8 @@ class Loop {
         servo_(servo),
         log_(log),
         res_(res),
-        T_(1.0 / cfg.loop.scene.camera.fps) {}
+        T_(1.0 / cfg.loop.scene.camera.fps),
+        last_arrival_(source.now_s()) {}
 
   bool turn() noexcept;
   void finish();
@@ -195,6 +195,8 @@ class Loop {
   enum class End { kDuration, kCamera, kStamp, kRecording, kInterrupt, kFault };
 
   // The loop ends, for `why` unless it had a reason already.
+  // The source's clock: every time of the loop's is on it (the frames' are).
+  [[nodiscard]] double now() const noexcept { return source_.now_s(); }
   bool ended(End why) noexcept {
     if (end_ == End::kDuration) end_ = why;
     return false;
@@ -222,7 +224,7 @@ class Loop {
   bool have_first_ = false;
   double t0_ = 0.0;  // the first frame's exposure: the loop's t = 0
   double last_t_ = 0.0;
-  double last_arrival_ = host_now_s();
+  double last_arrival_;
   std::uint64_t last_id_ = 0;
   double first_exposure_ = 0.0, last_exposure_ = 0.0;
   std::uint64_t id_span_ = 0;
@@ -247,7 +249,7 @@ class Loop {
 // A brake's force ends where it stops the stage (ServoOutput::force_for_s).
 void Loop::send(const control::ServoOutput& so, double earliest) noexcept {
   if (stage_ == nullptr) return;
-  last_apply_ = std::max({host_now_s(), earliest, last_apply_});
+  last_apply_ = std::max({now(), earliest, last_apply_});
   stage_->command(so.force_n, last_apply_, so.force_for_s);
   servo_.applied(last_apply_ - t0_);
 }
@@ -292,9 +294,9 @@ bool Loop::turn() noexcept {
                           : skip_due            ? std::min(skip_at, watchdog)
                                                 : watchdog;
   const double timeout =
-      have_first_ ? std::max(0.0, deadline - host_now_s()) : cfg_.first_frame_timeout_s;
+      have_first_ ? std::max(0.0, deadline - now()) : cfg_.first_frame_timeout_s;
   const FrameStatus status = source_.next(frame_, timeout);
-  const double got = host_now_s();
+  const double got = now();
   if (status == FrameStatus::kClosed && !source_.live() && have_first_) {
     return ended(End::kRecording);  // its last frame played
   }
@@ -415,14 +417,14 @@ bool Loop::arrived(FrameStatus status, double got) noexcept {
   }
   res_.frames_missed += frame_.missed_before;
   if (status == FrameStatus::kOk) {
-    servo_.step(frame_.image, t, host_now_s() - t0_);  // a late frame's force acts from now
+    servo_.step(frame_.image, t, now() - t0_);  // a late frame's force acts from now
     ++res_.frames_complete;
   } else {
     servo_.skip(t);
     ++res_.frames_incomplete;
   }
   const control::ServoOutput& so = servo_.output();
-  const double tc = host_now_s();
+  const double tc = now();
   // The drive latches the force at the design delay after the exposure (what the controller
   // and its feed-forward are tuned for), or when it comes if that is later (a frame handled
   // late).
@@ -476,7 +478,7 @@ void Loop::brake_on_host_clock(const char* fault) {
   send(servo_.output(), kNow);  // the brake acts at once
   double t = last_t_;
   for (int i = 0; i < 20000; ++i) {
-    std::this_thread::sleep_for(std::chrono::duration<double>(T_));
+    source_.sleep_until_s(now() + T_);
     t += T_;
     servo_.stop(fault, t);
     send(servo_.output(), kNow);
@@ -486,7 +488,7 @@ void Loop::brake_on_host_clock(const char* fault) {
 }
 
 void Loop::finish() {
-  const double silent_ms = (host_now_s() - last_arrival_) * 1e3;
+  const double silent_ms = (now() - last_arrival_) * 1e3;
   if (end_ == End::kCamera || stamp_jumped_) {
     brake_on_host_clock(end_ == End::kCamera ? "camera-lost" : "time-stamp-jump");
   }
@@ -614,7 +616,7 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   RuntimeResult res;
   Log log(cfg.log_capacity, static_cast<std::size_t>(cfg.duration_s / T * 1.05) + 4096);
   res.realtime = apply_realtime(cfg.realtime);
-  if (stage != nullptr) stage->reset(host_now_s());
+  if (stage != nullptr) stage->reset(source.now_s());
   const std::optional<CpuTimes> cpu_at_start = read_cpu_times();
   if (auto s = source.start(); !s) return s.error();
   if (source.live()) {

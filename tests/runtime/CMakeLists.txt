@@ -1,5 +1,5 @@
 kiloservo_add_test(runtime_tests
-  SOURCES host_steal_test.cpp loop_allocation_test.cpp realtime_test.cpp recorded_run_test.cpp
+  SOURCES host_steal_test.cpp scripted_run_test.cpp realtime_test.cpp recorded_run_test.cpp
           time_stamp_test.cpp warmup_test.cpp
   DEPS kiloservo::runtime kiloservo::sim kiloservo::io)
 # The loop on the virtual camera: the GigE Vision port on loopback, one test at a time and alone

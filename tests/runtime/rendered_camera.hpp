@@ -1,19 +1,23 @@
 // SPDX-License-Identifier: MIT
-// A camera on a script, without GigE Vision: frames on the frame period's grid of the host's
-// steady clock, each rendered at the position of its own simulated stage (the one the loop
-// commands) at its exposure and arriving 0.3 ms after it, with the timeline's events that a
-// virtual camera cannot be made to give on demand (CameraScript). It is also the scene's truth.
+// A camera on a script, without GigE Vision and on simulated time: frames on the frame period's
+// grid, each rendered at the position of its own simulated stage (the one the loop commands) at
+// its exposure and arriving 0.3 ms after it, with the timeline's events that a virtual camera
+// cannot be made to give on demand (CameraScript). It is also the scene's truth.
+//
+// Its clock (FrameSource::now_s()) is simulated: it stands still while the loop works, and moves
+// on only in next() — to the next frame's arrival, or to the end of the timeout when that comes
+// first — and in sleep_until_s(). So a run is the same on any host, under a sanitizer too: the
+// loop's processing takes no time, and a frame is late only when the script says so.
 //
 // It can count the heap allocations of the thread that takes its frames (the loop thread), from
 // a given frame on: AllocationCounter (tests/support) read at each next(), so that the loop's
 // work between frames is counted, its set-up and its report after the last frame are not.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cstdint>
 #include <optional>
-#include <thread>
 #include <vector>
 
 #include "allocation_counter.hpp"
@@ -59,7 +63,7 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
   }
 
   Expected<void> start() override {
-    start_s_ = camera::host_now_s() + frame_period_s();
+    start_s_ = now_ + frame_period_s();
     return {};
   }
 
@@ -74,23 +78,22 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
     const double exposure = start_s_ + static_cast<double>(slot_ + id - id_ - 1) * frame_period_s();
     const bool late = id == script_.late_id;
     const double arrival = exposure + (late ? script_.late_s : 0.3e-3);
-    const double until = camera::host_now_s() + timeout_s;
+    const double until = now_ + timeout_s;
     if (arrival > until && !late) {
-      sleep_until(until);
+      now_ = until;
       return camera::FrameStatus::kTimeout;
     }
     if (id == count_from_ && !counter_) counter_.emplace();
-    sleep_until(exposure);
+    now_ = std::max(now_, arrival);  // the late one: the loop thread held up with the camera's
     camera::ExposureTruth& truth = truth_[id];
     Vec2 acceleration;
     stage_.state(exposure, truth.stage_um, truth.velocity_um_s, acceleration);
     truth.exposure_s = exposure;
     renderer_.render(truth.stage_um, truth.velocity_um_s, id, image_.view());
-    sleep_until(arrival);
     frame.image = image_.view();
     frame.frame_id = id;
     frame.exposure_s = exposure;
-    frame.arrival_s = arrival;  // when it came, not when it was taken
+    frame.arrival_s = arrival;
     frame.missed_before = id - id_ - 1;
     frame.status =
         id == script_.incomplete_id ? camera::FrameStatus::kIncomplete : camera::FrameStatus::kOk;
@@ -100,6 +103,9 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
     return frame.status;
   }
 
+  [[nodiscard]] double now_s() const noexcept override { return now_; }
+  void sleep_until_s(double t_s) noexcept override { now_ = std::max(now_, t_s); }
+
   bool truth(std::uint64_t frame_id, camera::ExposureTruth& out) const noexcept override {
     if (frame_id == 0 || frame_id > id_) return false;
     out = truth_[frame_id];
@@ -108,16 +114,12 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
 
  private:
   static constexpr std::uint64_t kFrames = 5000;
-  static void sleep_until(double host_s) {
-    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(
-        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-            std::chrono::duration<double>(host_s))));
-  }
   sim::CameraSimulator renderer_;
   sim::LiveStage stage_;
   Image image_;
   CameraScript script_;
   std::vector<camera::ExposureTruth> truth_;
+  double now_ = 100.0;  // the simulated clock
   double start_s_ = 0.0;
   std::uint64_t slot_ = 0, id_ = 0;  // the next exposure's slot on the grid; the last id given
   std::uint64_t count_from_ = 0, last_id_counted_ = 0;

@@ -1,8 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The real-time loop against the virtual GigE Vision camera on loopback: frames arrive, the loop
-// tracks, faults stop the stage; and against a scripted camera, for a timeline of late frames the
-// virtual one cannot be made to give. Functional bounds only (the timing figures are `kiloservo
-// run`'s).
+// tracks, faults stop the stage. Functional bounds only (the timing figures are `kiloservo run`'s).
+// Timelines the virtual camera cannot be made to give are scripted_run_test.cpp's.
 #include "kiloservo/runtime/runtime.hpp"
 
 #include <gtest/gtest.h>
@@ -15,7 +14,6 @@
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/camera/virtual_camera.hpp"
-#include "rendered_camera.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -258,40 +256,6 @@ TEST(Runtime, AnInterruptStopsTheStageSafely) {
   Vec2 p, v, a;
   rig.vc->stage().state(camera::host_now_s(), p, v, a);
   EXPECT_LT(norm(v), 10.0);
-}
-
-// A frame handed over 2.5 periods after its exposure, then 6 periods without one: the loop
-// handles it at once, skips the next periods on time, up to the three it bridges, and brakes when
-// its watchdog (3 periods from that frame's arrival) expires; the frames that come again are
-// re-acquired and servoing goes on. (It skipped on instead: the fourth skip, due before the
-// watchdog, was the frames-lost fault, a stop.) Never frames-lost: the camera loses no frame.
-// Up to three attempts, each checked for that (a busy host adds stalls of its own).
-TEST(Runtime, AFrameHandedOverLateBeforeASilenceIsAStallNotFramesLost) {
-  std::optional<RuntimeResult> best;
-  for (int attempt = 0; attempt < 3 && !(best && best->stop_reason.empty()); ++attempt) {
-    RuntimeConfig rc = base_config(0.6);
-    testing::CameraScript script;
-    script.late_id = script.silent_after_id = 320;
-    script.late_s = 2.5e-3;
-    script.silent_periods = 6;
-    testing::RenderedCamera camera(rc.loop, script);
-    auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
-    ASSERT_TRUE(r) << r.error().what();
-    std::printf("attempt %d: %llu stalls, %llu resumed, stop: %s\n", attempt,
-                static_cast<unsigned long long>(r->camera_stalls),
-                static_cast<unsigned long long>(r->stalls_resumed),
-                r->stop_reason.empty() ? "none" : r->stop_reason.c_str());
-    if (!r->stop_reason.empty()) print_trail(*r);
-    EXPECT_EQ(r->stop_reason.find("frames-lost"), std::string::npos) << r->stop_reason;
-    best = std::move(*r);
-  }
-  const RuntimeResult& r = *best;
-  EXPECT_TRUE(r.stop_reason.empty()) << r.stop_reason;
-  EXPECT_GE(r.camera_stalls, 1u);
-  EXPECT_GE(r.stalls_resumed, 1u);
-  EXPECT_GE(r.periods_skipped, 3u);
-  ASSERT_TRUE(r.loop.encoder_error_um_rms);
-  EXPECT_LT(*r.loop.encoder_error_um_rms, 0.1);
 }
 
 TEST(Runtime, BadSettingsAreReported) {

@@ -9,9 +9,13 @@
 // kTimeout when nothing arrived within the timeout, kClosed when the source is gone or done.
 // Frames whose ids were skipped (never arrived) are counted in `missed_before` of the next one.
 //
-// Time: host times are seconds of the steady clock (host_now_s()). `exposure_s` is the middle of
-// the exposure on that clock when the source knows it (the virtual camera, files), otherwise the
-// camera's time stamp mapped onto it (see aravis_camera.hpp).
+// Time: a source's times — the frames' `exposure_s` and `arrival_s`, next()'s timeout — are
+// seconds of its clock, now_s(): the host's steady clock (host_now_s()) for a camera and for
+// files. `exposure_s` is the middle of the exposure on that clock when the source knows it (the
+// virtual camera, files), otherwise the camera's time stamp mapped onto it (see
+// aravis_camera.hpp). A simulated source may keep a clock of its own (the runtime tests' scripted
+// camera keeps simulated time, so that a run of the loop is the same whatever the host's timing);
+// whoever times itself by a source's frames reads and waits on the source's clock.
 //
 // Real-time contract: start() allocates every buffer; next(), release() are noexcept and
 // allocate nothing.
@@ -31,8 +35,8 @@ enum class FrameStatus : std::uint8_t { kOk, kIncomplete, kTimeout, kClosed };
 struct Frame {
   ConstGrayView image;              // valid until release()
   std::uint64_t frame_id = 0;       // the camera's id
-  double exposure_s = 0.0;          // middle of the exposure, host steady clock
-  double arrival_s = 0.0;           // when the whole buffer was on the host (steady clock)
+  double exposure_s = 0.0;          // middle of the exposure (the source's clock, now_s())
+  double arrival_s = 0.0;           // when the whole buffer was on the host (the same clock)
   std::uint64_t missed_before = 0;  // ids skipped since the previous frame
   FrameStatus status = FrameStatus::kClosed;
 };
@@ -56,6 +60,9 @@ class FrameSource {
   // A live stream (a camera): its first frames may come irregularly, and a frame not taken is
   // gone. A recorded source (files) plays every frame on time from the first.
   [[nodiscard]] virtual bool live() const noexcept { return true; }
+  // The source's clock (see Time above), and a wait on it until `t_s`.
+  [[nodiscard]] virtual double now_s() const noexcept;
+  virtual void sleep_until_s(double t_s) noexcept;
 };
 
 // What the scene looked like at a frame's exposure: known only to a simulated source.

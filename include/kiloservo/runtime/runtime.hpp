@@ -17,6 +17,11 @@
 // Latency per frame: buffer arrival → command, and exposure (middle) → command; a deadline miss
 // is a command later than one frame period after the exposure.
 //
+// Time: every time of the loop's — the frames', the waits', the stage's commands — is on the
+// source's clock (FrameSource::now_s()), the host's steady clock for a camera: "the host clock"
+// below. A simulated source with a clock of its own makes a run independent of the host's timing
+// (tests/runtime: the loop's processing then takes no time on that clock).
+//
 // Commands. The stage's drive latches each force at the loop's design delay after its frame's
 // exposure (control.readout_delay_s + compute_delay_s + half the exposure: what the controller
 // and its feed-forward are tuned for), or when the command comes if that is later (a frame
@@ -49,7 +54,7 @@
 // Every brake is in the log (status "hold" / the fault) and counted in the result.
 //
 // Real-time contract: run_runtime() sets up (allocates the ring and the report), then the loop
-// allocates nothing per frame (tests/runtime/loop_allocation_test.cpp checks it).
+// allocates nothing per frame (tests/runtime/scripted_run_test.cpp checks it).
 #pragma once
 
 #include <atomic>
