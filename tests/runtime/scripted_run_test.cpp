@@ -4,7 +4,9 @@
 // and under the sanitizers, so in CI.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <string>
 
 #include "kiloservo/control/closed_loop.hpp"
 #include "kiloservo/runtime/runtime.hpp"
@@ -84,6 +86,74 @@ TEST(Runtime, AFrameHandedOverLateBeforeASilenceIsAStallNotFramesLost) {
   EXPECT_EQ(r->periods_skipped, static_cast<std::uint64_t>(rc.loop.max_skipped_frames));
   ASSERT_TRUE(r->loop.encoder_error_um_rms);
   EXPECT_LT(*r->loop.encoder_error_um_rms, 0.1);
+}
+
+// The stage's speed `after_s` after the run's end, on the camera's clock.
+double speed_after(testing::RenderedCamera& camera, double after_s) {
+  Vec2 p, v, a;
+  camera.stage().state(camera.now_s() + after_s, p, v, a);
+  return norm(v);
+}
+
+// The camera falls silent for good mid-move at 20 mm/s: the brake is commanded 2.5 frame periods
+// after the last frame's arrival, within three of its exposure, and on every period after from the
+// clock; the run ends after the 100 ms hold saying the camera disappeared; the stage is at rest.
+TEST(Runtime, ACameraThatFallsSilentIsBrakedWithinThreePeriodsAndTheRunSaysSo) {
+  RuntimeConfig rc;
+  rc.duration_s = 1.0;
+  rc.loop.duration_s = 1.0;
+  testing::CameraScript script;
+  script.silent_after_id = 300;
+  script.silent_periods = 1000000;
+  testing::RenderedCamera camera(rc.loop, script);
+  auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
+  ASSERT_TRUE(r) << r.error().what();
+  std::printf("%s\n", r->stop_reason.c_str());
+  EXPECT_NE(r->stop_reason.find("camera: no frame for"), std::string::npos) << r->stop_reason;
+  EXPECT_NE(r->stop_reason.find("after frame 300: it disappeared"), std::string::npos);
+  EXPECT_NE(r->stop_reason.find("braked from 2.5 frame periods"), std::string::npos);
+  EXPECT_EQ(r->camera_stalls, 1u);
+  EXPECT_EQ(r->stalls_resumed, 0u);
+  const auto& frames = r->loop.frames;
+  std::size_t last_frame = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (!std::isnan(r->arrival_to_command_us[i])) last_frame = i;
+  }
+  // The periods before the watchdog's are skipped on time (predicted, servoing on), then the
+  // brake, and never servoing again.
+  std::size_t first_brake = last_frame + 1;
+  while (first_brake < frames.size() && std::string(frames[first_brake].status) == "skipped") {
+    ++first_brake;
+  }
+  ASSERT_LT(first_brake, frames.size());
+  EXPECT_STREQ(frames[first_brake].status, "hold");
+  EXPECT_LE(frames[first_brake].t_s - frames[last_frame].t_s, 3.0 / rc.loop.scene.camera.fps);
+  for (std::size_t i = first_brake; i < frames.size(); ++i) {
+    EXPECT_TRUE(std::string(frames[i].status) == "hold" ||
+                std::string(frames[i].status) == "camera-lost")
+        << i << ": " << frames[i].status;
+  }
+  EXPECT_LT(speed_after(camera, 0.0), 10.0);  // braked from 20 mm/s
+}
+
+// A silence of 40 ms mid-move: braked, and the position cannot be re-acquired when the frames
+// come back (the brake's motion is not known well enough for the lattice): a stop that says so.
+TEST(Runtime, AStallTooLongToReacquireEndsInAStopThatSaysSo) {
+  RuntimeConfig rc;
+  rc.duration_s = 1.0;
+  rc.loop.duration_s = 1.0;
+  testing::CameraScript script;
+  script.silent_after_id = 300;
+  script.silent_periods = 40;
+  testing::RenderedCamera camera(rc.loop, script);
+  auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
+  ASSERT_TRUE(r) << r.error().what();
+  std::printf("%s\n", r->stop_reason.c_str());
+  EXPECT_NE(r->stop_reason.find("camera: stalled 41.0"), std::string::npos) << r->stop_reason;
+  EXPECT_NE(r->stop_reason.find("could not be re-acquired"), std::string::npos);
+  EXPECT_EQ(r->camera_stalls, 1u);
+  EXPECT_EQ(r->stalls_resumed, 0u);
+  EXPECT_LT(speed_after(camera, 0.0), 10.0);
 }
 
 }  // namespace
