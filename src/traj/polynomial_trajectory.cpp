@@ -68,6 +68,162 @@ double newton_second_derivative(const double* z, const double* c, std::size_t co
   return p2;
 }
 
+// Leja order of the points: each next one maximises the product of its distances to those
+// already taken (with their multiplicities); the running products are renormalised each step.
+// The first is the point farthest from the middle.
+void leja_order(const std::array<double, kN>& s_point,
+                const std::array<std::uint8_t, kN>& multiplicity, std::size_t n_points,
+                std::array<std::uint8_t, kN>& order) noexcept {
+  std::array<double, kN> score{};
+  std::array<bool, kN> taken{};
+  std::size_t first = 0;
+  for (std::size_t k = 1; k < n_points; ++k) {
+    if (std::abs(s_point[k]) > std::abs(s_point[first])) first = k;
+  }
+  for (std::size_t k = 0; k < n_points; ++k) score[k] = 1.0;
+  std::size_t chosen = first;
+  for (std::size_t r = 0; r < n_points; ++r) {
+    order[r] = static_cast<std::uint8_t>(chosen);
+    taken[chosen] = true;
+    if (r + 1 == n_points) break;
+    double best = -1.0;
+    std::size_t next = 0;
+    for (std::size_t k = 0; k < n_points; ++k) {
+      if (taken[k]) continue;
+      const double d = std::abs(s_point[k] - s_point[chosen]);
+      double f = d;
+      for (std::uint8_t m = 1; m < multiplicity[chosen]; ++m) f *= d;
+      score[k] *= f;
+      if (score[k] > best) {
+        best = score[k];
+        next = k;
+      }
+    }
+    if (best > 0.0) {
+      const double inv_best = 1.0 / best;
+      for (std::size_t k = 0; k < n_points; ++k) score[k] *= inv_best;
+    }
+    chosen = next;
+  }
+}
+
+// Solves the n × n system m x = rhs in place (row-major; Gaussian elimination with partial
+// pivoting, the identity carried along into `inv`): m is left diagonal, rhs its right-hand side
+// and inv with it, so that M⁻¹ = diag⁻¹ · inv. False at a pivot below 64 ε (the entries are ≤ 1);
+// `failed_col`: its column.
+bool eliminate(std::array<double, kN * kN>& m, std::array<double, kN * kN>& inv,
+               std::array<double, kN>& rhs, std::size_t n, std::size_t& failed_col) noexcept {
+  constexpr double kTiny = 64.0 * std::numeric_limits<double>::epsilon();
+  for (std::size_t col = 0; col < n; ++col) {
+    std::size_t pivot = col;
+    for (std::size_t r = col + 1; r < n; ++r) {
+      if (std::abs(m[r * n + col]) > std::abs(m[pivot * n + col])) pivot = r;
+    }
+    if (!(std::abs(m[pivot * n + col]) > kTiny)) {
+      failed_col = col;
+      return false;
+    }
+    if (pivot != col) {
+      for (std::size_t x = 0; x < n; ++x) {
+        std::swap(m[pivot * n + x], m[col * n + x]);
+        std::swap(inv[pivot * n + x], inv[col * n + x]);
+      }
+      std::swap(rhs[pivot], rhs[col]);
+    }
+    const double inv_pivot = 1.0 / m[col * n + col];
+    for (std::size_t r = 0; r < n; ++r) {
+      if (r == col) continue;
+      const double f = m[r * n + col] * inv_pivot;
+      if (f == 0.0) continue;
+      for (std::size_t x = 0; x < n; ++x) {
+        m[r * n + x] -= f * m[col * n + x];
+        inv[r * n + x] -= f * inv[col * n + x];
+      }
+      rhs[r] -= f * rhs[col];
+    }
+  }
+  return true;
+}
+
+// Accelerations without velocities (Birkhoff conditions): extra Newton terms, one per such
+// point, whose coefficients come from a small dense solve. The extra terms vanish with their
+// first derivative at every Hermite node, so the Hermite part is untouched. Appends the extra
+// nodes to z and their coefficients to c after the n_hermite Hermite ones; the result carries
+// the amplification ‖M⁻¹‖₁ of the solve in natural units, or why it failed.
+SolveResult birkhoff_terms(std::span<const ViaPoint> points, const std::array<double, kN>& s_point,
+                           double half, std::size_t n_hermite, std::size_t n_gaps,
+                           std::array<double, kN>& z, std::array<double, kN>& c) noexcept {
+  const std::size_t n_points = points.size();
+  std::array<std::uint8_t, kN> gap_point{};
+  std::size_t g = 0;
+  for (std::size_t k = 0; k < n_points; ++k) {
+    if (!points[k].v && points[k].a) {
+      gap_point[g] = static_cast<std::uint8_t>(k);
+      z[n_hermite + g] = s_point[k];
+      ++g;
+    }
+  }
+  const std::size_t count = n_hermite + n_gaps;
+  // Natural size of each extra term's second derivative: its largest magnitude over the
+  // point times and the interval ends. The matrix in those units has entries ≤ 1.
+  std::array<double, kN> scale{};
+  std::array<double, kN> row{};
+  auto widen = [&](double s) {
+    basis_second_derivatives(z.data(), n_hermite, count, s, row.data());
+    for (std::size_t col = 0; col < n_gaps; ++col)
+      scale[col] = std::max(scale[col], std::abs(row[col]));
+  };
+  for (std::size_t k = 0; k < n_points; ++k) widen(s_point[k]);
+  widen(-1.0);
+  widen(1.0);
+  // m: n_gaps × n_gaps, row-major; rhs beside it; inv: the identity, for ‖M⁻¹‖₁.
+  std::array<double, kN * kN> m{};
+  std::array<double, kN * kN> inv{};
+  std::array<double, kN> rhs{};
+  for (std::size_t r = 0; r < n_gaps; ++r) {
+    const ViaPoint& p = points[gap_point[r]];
+    const double s = s_point[gap_point[r]];
+    basis_second_derivatives(z.data(), n_hermite, count, s, row.data());
+    for (std::size_t col = 0; col < n_gaps; ++col) {
+      m[r * n_gaps + col] = scale[col] > 0.0 ? row[col] / scale[col] : 0.0;
+      inv[r * n_gaps + col] = r == col ? 1.0 : 0.0;
+    }
+    rhs[r] = *p.a * half * half - newton_second_derivative(z.data(), c.data(), n_hermite, s);
+  }
+  std::size_t failed_col = 0;
+  if (!eliminate(m, inv, rhs, n_gaps, failed_col)) {
+    return {SolveStatus::kSingular, gap_point[failed_col], std::numeric_limits<double>::infinity()};
+  }
+  double amplification = 0.0;
+  for (std::size_t col = 0; col < n_gaps; ++col) {
+    double sum = 0.0;
+    for (std::size_t r = 0; r < n_gaps; ++r)
+      sum += std::abs(inv[r * n_gaps + col] / m[r * n_gaps + r]);
+    amplification = std::max(amplification, sum);
+  }
+  if (!(amplification <= PolynomialTrajectory::kMaxAmplification)) {
+    // Name the point whose condition is weakest: the largest row of M⁻¹.
+    std::size_t worst = 0;
+    double worst_sum = -1.0;
+    for (std::size_t r = 0; r < n_gaps; ++r) {
+      double sum = 0.0;
+      for (std::size_t x = 0; x < n_gaps; ++x) sum += std::abs(inv[r * n_gaps + x]);
+      sum /= std::abs(m[r * n_gaps + r]);
+      if (sum > worst_sum) {
+        worst_sum = sum;
+        worst = r;
+      }
+    }
+    const bool singular = !(amplification < 1.0 / std::numeric_limits<double>::epsilon());
+    return {singular ? SolveStatus::kSingular : SolveStatus::kIllConditioned, gap_point[worst],
+            amplification};
+  }
+  for (std::size_t col = 0; col < n_gaps; ++col) {
+    c[n_hermite + col] = rhs[col] / m[col * n_gaps + col] / scale[col];
+  }
+  return {SolveStatus::kOk, 0, amplification};
+}
+
 }  // namespace
 
 SolveResult PolynomialTrajectory::solve(std::span<const ViaPoint> points) noexcept {
@@ -101,42 +257,8 @@ SolveResult PolynomialTrajectory::solve(std::span<const ViaPoint> points) noexce
     if (!has_v && points[k].a) ++n_gaps;
   }
 
-  // Leja order of the points: each next one maximises the product of its distances to those
-  // already taken (with their multiplicities); the running products are renormalised each step.
   std::array<std::uint8_t, kN> order{};
-  std::array<double, kN> score{};
-  std::array<bool, kN> taken{};
-  {
-    std::size_t first = 0;
-    for (std::size_t k = 1; k < n_points; ++k) {
-      if (std::abs(s_point[k]) > std::abs(s_point[first])) first = k;
-    }
-    for (std::size_t k = 0; k < n_points; ++k) score[k] = 1.0;
-    std::size_t chosen = first;
-    for (std::size_t r = 0; r < n_points; ++r) {
-      order[r] = static_cast<std::uint8_t>(chosen);
-      taken[chosen] = true;
-      if (r + 1 == n_points) break;
-      double best = -1.0;
-      std::size_t next = 0;
-      for (std::size_t k = 0; k < n_points; ++k) {
-        if (taken[k]) continue;
-        const double d = std::abs(s_point[k] - s_point[chosen]);
-        double f = d;
-        for (std::uint8_t m = 1; m < multiplicity[chosen]; ++m) f *= d;
-        score[k] *= f;
-        if (score[k] > best) {
-          best = score[k];
-          next = k;
-        }
-      }
-      if (best > 0.0) {
-        const double inv_best = 1.0 / best;
-        for (std::size_t k = 0; k < n_points; ++k) score[k] *= inv_best;
-      }
-      chosen = next;
-    }
-  }
+  leja_order(s_point, multiplicity, n_points, order);
 
   // Confluent nodes, grouped by point, and the scaled derivative data f^(j)/j! of each point.
   std::array<double, kN> z{};
@@ -164,106 +286,13 @@ SolveResult PolynomialTrajectory::solve(std::span<const ViaPoint> points) noexce
     }
   }
 
-  // Accelerations without velocities (Birkhoff conditions): extra Newton terms, one per such
-  // point, whose coefficients come from a small dense solve. The extra terms vanish with their
-  // first derivative at every Hermite node, so the Hermite part is untouched.
   std::size_t count = n_hermite;
   double amplification = 1.0;
   if (n_gaps > 0) {
-    std::array<std::uint8_t, kN> gap_point{};
-    std::size_t g = 0;
-    for (std::size_t k = 0; k < n_points; ++k) {
-      if (!points[k].v && points[k].a) {
-        gap_point[g] = static_cast<std::uint8_t>(k);
-        z[n_hermite + g] = s_point[k];
-        ++g;
-      }
-    }
+    const SolveResult extra = birkhoff_terms(points, s_point, half, n_hermite, n_gaps, z, c);
+    if (extra.status != SolveStatus::kOk) return extra;
     count = n_hermite + n_gaps;
-    // Natural size of each extra term's second derivative: its largest magnitude over the
-    // point times and the interval ends. The matrix in those units has entries ≤ 1.
-    std::array<double, kN> scale{};
-    std::array<double, kN> row{};
-    auto widen = [&](double s) {
-      basis_second_derivatives(z.data(), n_hermite, count, s, row.data());
-      for (std::size_t col = 0; col < n_gaps; ++col)
-        scale[col] = std::max(scale[col], std::abs(row[col]));
-    };
-    for (std::size_t k = 0; k < n_points; ++k) widen(s_point[k]);
-    widen(-1.0);
-    widen(1.0);
-    // m: n_gaps × n_gaps, row-major; rhs beside it; inv: the identity, for ‖M⁻¹‖₁.
-    std::array<double, kN * kN> m{};
-    std::array<double, kN * kN> inv{};
-    std::array<double, kN> rhs{};
-    for (std::size_t r = 0; r < n_gaps; ++r) {
-      const ViaPoint& p = points[gap_point[r]];
-      const double s = s_point[gap_point[r]];
-      basis_second_derivatives(z.data(), n_hermite, count, s, row.data());
-      for (std::size_t col = 0; col < n_gaps; ++col) {
-        m[r * n_gaps + col] = scale[col] > 0.0 ? row[col] / scale[col] : 0.0;
-        inv[r * n_gaps + col] = r == col ? 1.0 : 0.0;
-      }
-      rhs[r] = *p.a * half * half - newton_second_derivative(z.data(), c.data(), n_hermite, s);
-    }
-    // Gaussian elimination with partial pivoting, carrying rhs and the identity along.
-    constexpr double kTiny = 64.0 * std::numeric_limits<double>::epsilon();
-    for (std::size_t col = 0; col < n_gaps; ++col) {
-      std::size_t pivot = col;
-      for (std::size_t r = col + 1; r < n_gaps; ++r) {
-        if (std::abs(m[r * n_gaps + col]) > std::abs(m[pivot * n_gaps + col])) pivot = r;
-      }
-      if (!(std::abs(m[pivot * n_gaps + col]) > kTiny)) {
-        return {SolveStatus::kSingular, gap_point[col], std::numeric_limits<double>::infinity()};
-      }
-      if (pivot != col) {
-        for (std::size_t x = 0; x < n_gaps; ++x) {
-          std::swap(m[pivot * n_gaps + x], m[col * n_gaps + x]);
-          std::swap(inv[pivot * n_gaps + x], inv[col * n_gaps + x]);
-        }
-        std::swap(rhs[pivot], rhs[col]);
-      }
-      const double inv_pivot = 1.0 / m[col * n_gaps + col];
-      for (std::size_t r = 0; r < n_gaps; ++r) {
-        if (r == col) continue;
-        const double f = m[r * n_gaps + col] * inv_pivot;
-        if (f == 0.0) continue;
-        for (std::size_t x = 0; x < n_gaps; ++x) {
-          m[r * n_gaps + x] -= f * m[col * n_gaps + x];
-          inv[r * n_gaps + x] -= f * inv[col * n_gaps + x];
-        }
-        rhs[r] -= f * rhs[col];
-      }
-    }
-    // Now m is diagonal: M⁻¹ = diag⁻¹ · inv.
-    double norm_inv = 0.0;
-    for (std::size_t col = 0; col < n_gaps; ++col) {
-      double sum = 0.0;
-      for (std::size_t r = 0; r < n_gaps; ++r)
-        sum += std::abs(inv[r * n_gaps + col] / m[r * n_gaps + r]);
-      norm_inv = std::max(norm_inv, sum);
-    }
-    amplification = norm_inv;
-    if (!(amplification <= kMaxAmplification)) {
-      // Name the point whose condition is weakest: the largest row of M⁻¹.
-      std::size_t worst = 0;
-      double worst_sum = -1.0;
-      for (std::size_t r = 0; r < n_gaps; ++r) {
-        double sum = 0.0;
-        for (std::size_t x = 0; x < n_gaps; ++x) sum += std::abs(inv[r * n_gaps + x]);
-        sum /= std::abs(m[r * n_gaps + r]);
-        if (sum > worst_sum) {
-          worst_sum = sum;
-          worst = r;
-        }
-      }
-      const bool singular = !(amplification < 1.0 / std::numeric_limits<double>::epsilon());
-      return {singular ? SolveStatus::kSingular : SolveStatus::kIllConditioned, gap_point[worst],
-              amplification};
-    }
-    for (std::size_t col = 0; col < n_gaps; ++col) {
-      c[n_hermite + col] = rhs[col] / m[col * n_gaps + col] / scale[col];
-    }
+    amplification = extra.amplification;
   }
 
   for (std::size_t i = 0; i < count; ++i) {
