@@ -185,6 +185,7 @@ void StopAndGo::begin_move(double t_s) noexcept {
   const double distance_m = norm(config_.stage_um_per_px * (config_.centre_px - start_px_)) * 1e-6;
   move_start_s_ = t_s + config_.actuation_delay_s;
   held_since_s_ = -1.0;
+  window_since_s_ = -1.0;
   move_s_ = std::max(config_.min_move_s, std::sqrt(kPeakQuinticAcceleration * distance_m /
                                                    config_.step_acceleration_m_s2));
 }
@@ -253,8 +254,22 @@ StopAndGoStatus StopAndGo::step(double t_s, std::span<const detect::Feature> fea
     held_since_s_ = t_s;
     held_error_um_ = error_um_;
   }
-  if (settled_since_s_ < 0.0 && t_s - held_since_s_ >= config_.correct_after_s) {
-    // Held off the centre by friction: a correction move from where the target is now.
+  // Or closing too slowly: over the last window of correct_after_s the error came closer by less
+  // than it is still off the tolerance, so it would not settle within the next (a stage creeping
+  // back from an overshoot on a force that friction nearly holds: after a 2 ms hold-up of the
+  // loop mid-move, 21 µm over, it crept back for 0.45 s and the step timed out).
+  const double off_um = norm(error_um_);
+  bool creeping = false;
+  if (window_since_s_ < 0.0) {
+    window_since_s_ = t_s;
+    window_off_um_ = off_um;
+  } else if (t_s - window_since_s_ >= config_.correct_after_s - 1e-9) {
+    creeping = window_off_um_ - off_um < off_um - config_.settle_tolerance_um;
+    window_since_s_ = t_s;
+    window_off_um_ = off_um;
+  }
+  if (settled_since_s_ < 0.0 && (creeping || t_s - held_since_s_ >= config_.correct_after_s)) {
+    // Held off the centre by friction, or nearly: a correction move from where the target is.
     start_px_ = target_px_;
     begin_move(t_s);
     ++corrections_;

@@ -157,6 +157,33 @@ TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
   EXPECT_EQ(sg.corrections(), 1U);
 }
 
+// Creeping back from a 20 µm overshoot at 0.05 µm a frame (friction nearly holding the stage: it
+// would take 0.4 s): a correction move once a window of correct_after_s has brought it closer by
+// less than it is still off — the first window after the move's end.
+TEST(StopAndGo, AStageCreepingBackTooSlowlyGetsACorrectionMove) {
+  const testing::SyntheticView view;
+  const ControlConfig cc;
+  auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
+  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
+  const double end = sg.step_start_s() + sg.move_duration_s();
+  const Vec2 target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
+  double settling_from = -1.0;
+  StopAndGoStatus s = StopAndGoStatus::kMoving;
+  double t = 1e-3;
+  for (; t < 0.2; t += 1e-3) {
+    const double back = t > end ? 20.0 - 0.05e3 * (t - end) : 20.0;
+    const Vec2 at = target_um + Vec2{back, 0.0};
+    s = sg.step(t, view.features(at), at);
+    if (s == StopAndGoStatus::kSettling && settling_from < 0.0) settling_from = t;
+    if (s == StopAndGoStatus::kMoving && settling_from >= 0.0) break;
+  }
+  ASSERT_EQ(s, StopAndGoStatus::kMoving);
+  EXPECT_NEAR(t - settling_from, cc.correct_after_s, 1.5e-3);
+  EXPECT_EQ(sg.corrections(), 1U);
+  EXPECT_LT(norm(sg.error_um()), 1e-6);  // from where the stage is
+  EXPECT_LT(sg.v_ref_um_s().x, 0.0);     // back towards the centre
+}
+
 TEST(StopAndGo, TheFirstStepTakesTheNearestFeatureAheadInTheRowNearestTheCentre) {
   const testing::SyntheticView view;
   auto sg =

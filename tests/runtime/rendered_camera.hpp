@@ -40,7 +40,9 @@ struct CameraScript {
   std::uint64_t lost_after_id = 0;  // then lost_count ids exposed but never delivered
   std::uint64_t lost_count = 0;
   std::uint64_t interrupt_id =
-      0;  // sets interrupt() as it delivers this frame (an operator's stop)
+      0;                         // sets interrupt() as it delivers this frame (an operator's stop)
+  std::uint64_t hold_every = 0;  // every hold_every-th frame handed over hold_s after it arrived
+  double hold_s = 0.0;           // (the loop thread held up; the camera streams on meanwhile)
 };
 
 class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
@@ -85,6 +87,7 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
     }
     if (id == count_from_ && !counter_) counter_.emplace();
     now_ = std::max(now_, arrival);  // the late one: the loop thread held up with the camera's
+    if (script_.hold_every > 0 && id % script_.hold_every == 0) now_ = arrival + script_.hold_s;
     camera::ExposureTruth& truth = truth_[id];
     Vec2 acceleration;
     stage_.state(exposure, truth.stage_um, truth.velocity_um_s, acceleration);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <utility>
 
 #include "kiloservo/control/closed_loop.hpp"
 #include "kiloservo/runtime/runtime.hpp"
@@ -154,6 +155,42 @@ TEST(Runtime, AStallTooLongToReacquireEndsInAStopThatSaysSo) {
   EXPECT_EQ(r->camera_stalls, 1u);
   EXPECT_EQ(r->stalls_resumed, 0u);
   EXPECT_LT(speed_after(camera, 0.0), 10.0);
+}
+
+// The loop thread held up for `hold_ms` every 25 frames (a busy host; the camera streams on, its
+// frames queue): the force before each hold-up acts through it, and the frames after it come in
+// a burst. At constant velocity the loop rides out 6 ms ones without a fault or a slip, the
+// tracking error growing (to 0.5 µm RMS); stop-and-go, whose moves take 8 m/s², 2 ms ones (before
+// its creeping rule, stop_and_go.hpp, 2 ms ones timed its first step out: the overshoot crept
+// back for 0.45 s). At 3 ms a move's overshoot and the corrections after it, each hit by the next
+// hold-up, do not settle within the step's 0.5 s.
+TEST(Runtime, TheLoopRidesOutHoldUpsOfItsThread) {
+  for (const auto& [mode, hold_ms] : {std::pair{control::LoopMode::kConstantVelocity, 6.0},
+                                      std::pair{control::LoopMode::kStopAndGo, 2.0}}) {
+    SCOPED_TRACE(mode == control::LoopMode::kStopAndGo ? "stop-and-go" : "constant velocity");
+    RuntimeConfig rc;
+    rc.duration_s = 1.5;
+    rc.loop.duration_s = 1.5;
+    rc.loop.mode = mode;
+    testing::CameraScript script;
+    script.hold_every = 25;
+    script.hold_s = hold_ms * 1e-3;
+    testing::RenderedCamera camera(rc.loop, script);
+    auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
+    ASSERT_TRUE(r) << r.error().what();
+    std::printf("hold-ups of %.0f ms: %llu loop stalls; tracking %.4f um RMS, encoder %.4f um\n",
+                hold_ms, static_cast<unsigned long long>(r->loop_stalls),
+                r->loop.tracking_error_um_rms.value_or(-1.0),
+                r->loop.encoder_error_um_rms.value_or(-1.0));
+    EXPECT_TRUE(r->stop_reason.empty()) << r->stop_reason;
+    EXPECT_EQ(r->loop.faults, 0u);
+    ASSERT_TRUE(r->loop.encoder_error_um_rms);
+    EXPECT_LT(*r->loop.encoder_error_um_rms, 0.05);  // no slip: the encoder's goal
+    if (mode == control::LoopMode::kConstantVelocity) {
+      ASSERT_TRUE(r->loop.tracking_error_um_rms);
+      EXPECT_LT(*r->loop.tracking_error_um_rms, 1.0);
+    }
+  }
 }
 
 }  // namespace

@@ -27,13 +27,17 @@
 // gains), and the integral creeps it off in the order of a second (the default stage's friction
 // slope at rest, F_c / v_s, is a damper of 6000 N·s/m). So after the move, an error beyond the
 // tolerance that has stayed put (changed by less than the tolerance) for correct_after_s — the
-// stage held, not on its way back from an overshoot, which the controllers take — becomes a move
-// of its own: the same quintic from where the
-// target is now to the centre, whose reference velocity gives the friction its feed-forward. It
-// ends closer, not exactly (at the low speeds of a short move the feed-forward covers only part of
-// the friction: in simulation a 1 µm correction ends about a third short), and a few corrections
-// bring it within the tolerance: with a scale 5 % off the median step settles in 66 ms, against
-// 129–164 ms without them (stop_and_go_test). The step's time and its timeout count from the step.
+// stage held — or that a window of correct_after_s brought closer by less than it is still off,
+// so that it would not settle within the next — the stage creeping back from an overshoot on a
+// force friction nearly holds — becomes a move of its own: the same quintic from where the target
+// is now to the centre, whose reference velocity gives the friction its feed-forward. A stage on
+// its way back faster than that is left to the controllers. A correction ends closer, not exactly
+// (at the low speeds of a short move the feed-forward covers only part of the friction: in
+// simulation a 1 µm correction ends about a third short), and a few bring it within the
+// tolerance: with a scale 5 % off the median step settles in 64 ms, against 129–164 ms without
+// them (stop_and_go_test). (Before the creeping rule, 66 ms; and after a 2 ms hold-up of the loop
+// mid-move the stage overshot by 21 µm, crept back for 0.45 s and the step timed out.) The
+// step's time and its timeout count from the step.
 //
 // The target is followed from frame to frame as the detected feature nearest where it is expected:
 // its last image position moved by the stage's measured displacement since then (the encoder's,
@@ -149,6 +153,8 @@ class StopAndGo {
   double move_start_s_ = 0.0;   // the current move's (the step's, or a correction's)
   double held_since_s_ = -1.0;  // after the move: since when the error has stayed near held_error
   Vec2 held_error_um_;
+  double window_since_s_ = -1.0;  // after the move: the window of correct_after_s under way
+  double window_off_um_ = 0.0;    // |error| at its start
   double move_s_ = 0.0;
   double settled_since_s_ = -1.0;
   Vec2 error_um_;
