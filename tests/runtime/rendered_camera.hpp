@@ -24,6 +24,7 @@
 #include "kiloservo/camera/frame_source.hpp"
 #include "kiloservo/control/closed_loop.hpp"
 #include "kiloservo/core/image.hpp"
+#include "kiloservo/core/random.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 #include "kiloservo/sim/live_stage.hpp"
 #include "scripted_source.hpp"
@@ -36,8 +37,9 @@ struct CameraScript {
   double late_s = 0.0;        // timeout (the loop thread held up with the camera's: a busy host)
   std::uint64_t silent_after_id = 0;  // then nothing exposed for silent_periods periods
   std::uint64_t silent_periods = 0;
-  std::uint64_t incomplete_id = 0;  // arrives with packets missing
-  std::uint64_t lost_after_id = 0;  // then lost_count ids exposed but never delivered
+  std::uint64_t incomplete_id = 0;   // arrives with packets missing
+  double incomplete_fraction = 0.0;  // and so does each frame with this probability (seeded by id)
+  std::uint64_t lost_after_id = 0;   // then lost_count ids exposed but never delivered
   std::uint64_t lost_count = 0;
   std::uint64_t interrupt_id =
       0;                         // sets interrupt() as it delivers this frame (an operator's stop)
@@ -98,8 +100,9 @@ class RenderedCamera final : public ScriptedSource, public camera::TruthSource {
     frame.exposure_s = exposure;
     frame.arrival_s = arrival;
     frame.missed_before = id - id_ - 1;
-    frame.status =
-        id == script_.incomplete_id ? camera::FrameStatus::kIncomplete : camera::FrameStatus::kOk;
+    const bool torn = id == script_.incomplete_id ||
+                      static_cast<double>(mix64(id) >> 11) * 0x1p-53 < script_.incomplete_fraction;
+    frame.status = torn ? camera::FrameStatus::kIncomplete : camera::FrameStatus::kOk;
     if (id == script_.interrupt_id) interrupt_.store(true);
     slot_ += id - id_ + (id == script_.silent_after_id ? script_.silent_periods : 0);
     id_ = id;

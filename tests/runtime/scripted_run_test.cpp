@@ -4,6 +4,7 @@
 // and under the sanitizers, so in CI.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -191,6 +192,40 @@ TEST(Runtime, TheLoopRidesOutHoldUpsOfItsThread) {
       EXPECT_LT(*r->loop.tracking_error_um_rms, 1.0);
     }
   }
+}
+
+// Packet loss: 8 % of the frames incomplete (what 1 % of packets lost makes of 8-packet frames),
+// at random: each skipped, the position predicted across it; no slip, and the loop runs on. At
+// `run`'s limit of 5 in a row (the default 3: 4 in a row come every ~3 s at that rate).
+TEST(Runtime, FramesTornByPacketLossAreSkippedWithoutASlip) {
+  RuntimeConfig rc;
+  rc.duration_s = 3.0;
+  rc.loop.duration_s = 3.0;
+  rc.loop.max_skipped_frames = 5;
+  testing::CameraScript script;
+  script.incomplete_fraction = 0.08;
+  testing::RenderedCamera camera(rc.loop, script);
+  auto r = run_runtime(rc, camera, &camera.stage(), &camera, nullptr);
+  ASSERT_TRUE(r) << r.error().what();
+  std::printf("%llu of %llu frames incomplete; tracking %.4f um RMS, encoder %.4f um\n",
+              static_cast<unsigned long long>(r->frames_incomplete),
+              static_cast<unsigned long long>(r->frames_expected),
+              r->loop.tracking_error_um_rms.value_or(-1.0),
+              r->loop.encoder_error_um_rms.value_or(-1.0));
+  EXPECT_TRUE(r->stop_reason.empty()) << r->stop_reason;
+  EXPECT_GT(r->frames_incomplete, r->frames_expected / 20);
+  ASSERT_TRUE(r->loop.encoder_error_um_rms);
+  EXPECT_LT(*r->loop.encoder_error_um_rms, 0.05);
+  // Every measured position on the lattice: none off by as much as a tenth of a pitch.
+  double worst = 0.0;
+  for (const auto& f : r->loop.frames) {
+    if (std::string(f.status) == "ok" && !std::isnan(f.true_um.x)) {
+      worst = std::max(worst, norm(f.measured_um - f.true_um));
+    }
+  }
+  EXPECT_LT(worst, 0.1 * rc.loop.scene.pattern.pitch_y_um);
+  ASSERT_TRUE(r->loop.tracking_error_um_rms);
+  EXPECT_LT(*r->loop.tracking_error_um_rms, 0.05);
 }
 
 }  // namespace
