@@ -108,6 +108,21 @@ TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
   }
 }
 
+// The first step, begun from the origin at t = 0: when its move ends, and the stage position
+// that centres its target.
+struct FirstMove {
+  FirstMove(const testing::SyntheticView& view, const ControlConfig& cc)
+      : sg(StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value()) {
+    moving = sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}) == StopAndGoStatus::kMoving;
+    end_s = sg.step_start_s() + sg.move_duration_s();
+    target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
+  }
+  StopAndGo sg;
+  bool moving = false;
+  double end_s = 0.0;
+  Vec2 target_um;
+};
+
 // A stage held short of the centre after the move (friction against a small error): once the
 // error has stayed put beyond the tolerance for correct_after_s, a new move from where the target
 // is, in the direction of the rest; the step ends when it is centred. A stage still on its way
@@ -115,10 +130,11 @@ TEST(StopAndGo, ConvergesWithACalibrationFivePercentOffInScale) {
 TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
   const testing::SyntheticView view;
   const ControlConfig cc;
-  auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
-  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
-  const double end = sg.step_start_s() + sg.move_duration_s();
-  const Vec2 target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
+  FirstMove first(view, cc);
+  ASSERT_TRUE(first.moving);
+  StopAndGo& sg = first.sg;
+  const double end = first.end_s;
+  const Vec2 target_um = first.target_um;
   auto moving = sg;
   // Coming back from a 20 µm overshoot at 0.5 µm a frame for 40 ms: no correction.
   for (double t = 1e-3; t < end + 0.04; t += 1e-3) {
@@ -163,10 +179,11 @@ TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
 TEST(StopAndGo, AStageCreepingBackTooSlowlyGetsACorrectionMove) {
   const testing::SyntheticView view;
   const ControlConfig cc;
-  auto sg = StopAndGo::create(stop_and_go_config(cc, view.camera.params(), 1e-3, 100e-6)).value();
-  ASSERT_EQ(sg.step(0.0, view.features({0.0, 0.0}), {0.0, 0.0}), StopAndGoStatus::kMoving);
-  const double end = sg.step_start_s() + sg.move_duration_s();
-  const Vec2 target_um = view.camera.image_to_product() * (sg.target_px() - sg.config().centre_px);
+  FirstMove first(view, cc);
+  ASSERT_TRUE(first.moving);
+  StopAndGo& sg = first.sg;
+  const double end = first.end_s;
+  const Vec2 target_um = first.target_um;
   double settling_from = -1.0;
   StopAndGoStatus s = StopAndGoStatus::kMoving;
   double t = 1e-3;

@@ -14,6 +14,7 @@
 
 #include "kiloservo/camera/aravis_camera.hpp"
 #include "kiloservo/camera/virtual_camera.hpp"
+#include "run_records.hpp"
 
 namespace kiloservo::runtime {
 namespace {
@@ -56,20 +57,7 @@ RuntimeConfig base_config(double duration_s) {
   return rc;
 }
 
-// The records before a run's end, for a run that ended early: what the loop did with each period
-// (a frame stepped, skipped, a brake tick) and how late the frames came.
-void print_trail(const RuntimeResult& r) {
-  std::printf("periods skipped %llu, frames too late %llu, loop stalls %llu, camera stalls %llu\n",
-              static_cast<unsigned long long>(r.periods_skipped),
-              static_cast<unsigned long long>(r.frames_too_late),
-              static_cast<unsigned long long>(r.loop_stalls),
-              static_cast<unsigned long long>(r.camera_stalls));
-  const auto& f = r.loop.frames;
-  for (std::size_t i = f.size() > 24 ? f.size() - 24 : 0; i < f.size(); ++i) {
-    std::printf("  t %.6f s %-20s exposure -> command %7.1f us, arrival -> command %7.1f us\n",
-                f[i].t_s, f[i].status, r.exposure_to_command_us[i], r.arrival_to_command_us[i]);
-  }
-}
+using testing::print_trail;
 
 TEST(Runtime, TheLoopTracksOnTheVirtualCameraWithoutEncoderSlip) {
   // A shared machine can stall a thread for milliseconds, which the watchdog rightly takes for a
@@ -133,32 +121,17 @@ TEST(Runtime, ACameraThatDisappearsIsBrakedWithinThreePeriodsWithAClearMessage) 
   EXPECT_NE(r->stop_reason.find("braked from 2.5 frame periods"), std::string::npos);
   EXPECT_GE(r->camera_stalls, 1u);
   EXPECT_GE(r->loop.faults, 1u);
-  // The first brake command after the last frame, from the log.
+  const testing::BrakeAfterFrames b = testing::brake_after_frames(*r);
   const auto& frames = r->loop.frames;
-  std::size_t last_frame = 0;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    if (!std::isnan(r->arrival_to_command_us[i])) last_frame = i;
-  }
-  // The periods before the watchdog's are skipped on time (predicted, servoing on), then the
-  // brake.
-  std::size_t first_brake = last_frame + 1;
-  while (first_brake < frames.size() && std::string(frames[first_brake].status) == "skipped") {
-    ++first_brake;
-  }
-  ASSERT_LT(first_brake, frames.size()) << "no brake command after the last frame";
-  EXPECT_STREQ(frames[first_brake].status, "hold");
-  const double gap_periods = (frames[first_brake].t_s - frames[last_frame].t_s) * 1000.0;
+  ASSERT_LT(b.first_brake, frames.size()) << "no brake command after the last frame";
+  EXPECT_STREQ(frames[b.first_brake].status, "hold");
+  const double gap_periods = (frames[b.first_brake].t_s - frames[b.last_frame].t_s) * 1000.0;
   std::printf("first brake %.2f periods after the last frame's exposure; loop stalls %llu\n",
               gap_periods, static_cast<unsigned long long>(r->loop_stalls));
   if (r->loop_stalls == 0) {
     EXPECT_LE(gap_periods, 3.0 + 1.0);  // + the exposure-to-arrival time
   }
-  // Never servoing again after it: every later record is a brake.
-  for (std::size_t i = first_brake; i < frames.size(); ++i) {
-    EXPECT_TRUE(std::string(frames[i].status) == "hold" ||
-                std::string(frames[i].status) == "camera-lost")
-        << i << ": " << frames[i].status;
-  }
+  EXPECT_TRUE(testing::only_brakes_from(*r, b.first_brake));  // never servoing again
   // The brake ends with the forces at zero; friction takes the rest (the model brake is open
   // loop, so a little speed may be left): at rest soon after.
   std::this_thread::sleep_for(std::chrono::milliseconds(100));

@@ -13,9 +13,21 @@
 #include "kiloservo/control/closed_loop.hpp"
 #include "kiloservo/runtime/runtime.hpp"
 #include "rendered_camera.hpp"
+#include "run_records.hpp"
 
 namespace kiloservo::runtime {
 namespace {
+
+// A run of `duration_s` in `mode`, the loop's defaults otherwise (the normal scheduler: on
+// simulated time nothing depends on the host's).
+RuntimeConfig config(double duration_s,
+                     control::LoopMode mode = control::LoopMode::kConstantVelocity) {
+  RuntimeConfig rc;
+  rc.duration_s = duration_s;
+  rc.loop.duration_s = duration_s;
+  rc.loop.mode = mode;
+  return rc;
+}
 
 // The real-time contract: nothing allocated on the loop thread from the warm-up's second frame to
 // the last frame, on every path a period can take — a frame stepped, an incomplete one, ids that
@@ -24,11 +36,7 @@ namespace {
 TEST(Runtime, TheLoopAllocatesNothingBetweenFramesOnAnyPath) {
   for (const auto mode : {control::LoopMode::kConstantVelocity, control::LoopMode::kStopAndGo}) {
     SCOPED_TRACE(mode == control::LoopMode::kStopAndGo ? "stop-and-go" : "constant velocity");
-    RuntimeConfig rc;
-    rc.realtime = {};  // the normal scheduler
-    rc.duration_s = 1.0;
-    rc.loop.duration_s = 1.0;
-    rc.loop.mode = mode;
+    RuntimeConfig rc = config(1.0, mode);
     testing::CameraScript script;
     script.incomplete_id = 150;
     script.lost_after_id = 250;
@@ -67,9 +75,7 @@ TEST(Runtime, TheLoopAllocatesNothingBetweenFramesOnAnyPath) {
 // re-acquired and servoing goes on. (It skipped on instead: the fourth skip, due before the
 // watchdog, was the frames-lost fault, a stop.) Never frames-lost: the camera loses no frame.
 TEST(Runtime, AFrameHandedOverLateBeforeASilenceIsAStallNotFramesLost) {
-  RuntimeConfig rc;
-  rc.duration_s = 0.6;
-  rc.loop.duration_s = 0.6;
+  RuntimeConfig rc = config(0.6);
   rc.watchdog_periods = 3.0;
   testing::CameraScript script;
   script.late_id = script.silent_after_id = 320;
@@ -101,9 +107,7 @@ double speed_after(testing::RenderedCamera& camera, double after_s) {
 // after the last frame's arrival, within three of its exposure, and on every period after from the
 // clock; the run ends after the 100 ms hold saying the camera disappeared; the stage is at rest.
 TEST(Runtime, ACameraThatFallsSilentIsBrakedWithinThreePeriodsAndTheRunSaysSo) {
-  RuntimeConfig rc;
-  rc.duration_s = 1.0;
-  rc.loop.duration_s = 1.0;
+  RuntimeConfig rc = config(1.0);
   testing::CameraScript script;
   script.silent_after_id = 300;
   script.silent_periods = 1000000;
@@ -116,34 +120,21 @@ TEST(Runtime, ACameraThatFallsSilentIsBrakedWithinThreePeriodsAndTheRunSaysSo) {
   EXPECT_NE(r->stop_reason.find("braked from 2.5 frame periods"), std::string::npos);
   EXPECT_EQ(r->camera_stalls, 1u);
   EXPECT_EQ(r->stalls_resumed, 0u);
-  const auto& frames = r->loop.frames;
-  std::size_t last_frame = 0;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    if (!std::isnan(r->arrival_to_command_us[i])) last_frame = i;
-  }
   // The periods before the watchdog's are skipped on time (predicted, servoing on), then the
   // brake, and never servoing again.
-  std::size_t first_brake = last_frame + 1;
-  while (first_brake < frames.size() && std::string(frames[first_brake].status) == "skipped") {
-    ++first_brake;
-  }
-  ASSERT_LT(first_brake, frames.size());
-  EXPECT_STREQ(frames[first_brake].status, "hold");
-  EXPECT_LE(frames[first_brake].t_s - frames[last_frame].t_s, 3.0 / rc.loop.scene.camera.fps);
-  for (std::size_t i = first_brake; i < frames.size(); ++i) {
-    EXPECT_TRUE(std::string(frames[i].status) == "hold" ||
-                std::string(frames[i].status) == "camera-lost")
-        << i << ": " << frames[i].status;
-  }
+  const testing::BrakeAfterFrames b = testing::brake_after_frames(*r);
+  const auto& frames = r->loop.frames;
+  ASSERT_LT(b.first_brake, frames.size());
+  EXPECT_STREQ(frames[b.first_brake].status, "hold");
+  EXPECT_LE(frames[b.first_brake].t_s - frames[b.last_frame].t_s, 3.0 / rc.loop.scene.camera.fps);
+  EXPECT_TRUE(testing::only_brakes_from(*r, b.first_brake));
   EXPECT_LT(speed_after(camera, 0.0), 10.0);  // braked from 20 mm/s
 }
 
 // A silence of 40 ms mid-move: braked, and the position cannot be re-acquired when the frames
 // come back (the brake's motion is not known well enough for the lattice): a stop that says so.
 TEST(Runtime, AStallTooLongToReacquireEndsInAStopThatSaysSo) {
-  RuntimeConfig rc;
-  rc.duration_s = 1.0;
-  rc.loop.duration_s = 1.0;
+  RuntimeConfig rc = config(1.0);
   testing::CameraScript script;
   script.silent_after_id = 300;
   script.silent_periods = 40;
@@ -169,10 +160,7 @@ TEST(Runtime, TheLoopRidesOutHoldUpsOfItsThread) {
   for (const auto& [mode, hold_ms] : {std::pair{control::LoopMode::kConstantVelocity, 6.0},
                                       std::pair{control::LoopMode::kStopAndGo, 2.0}}) {
     SCOPED_TRACE(mode == control::LoopMode::kStopAndGo ? "stop-and-go" : "constant velocity");
-    RuntimeConfig rc;
-    rc.duration_s = 1.5;
-    rc.loop.duration_s = 1.5;
-    rc.loop.mode = mode;
+    RuntimeConfig rc = config(1.5, mode);
     testing::CameraScript script;
     script.hold_every = 25;
     script.hold_s = hold_ms * 1e-3;
@@ -198,9 +186,7 @@ TEST(Runtime, TheLoopRidesOutHoldUpsOfItsThread) {
 // at random: each skipped, the position predicted across it; no slip, and the loop runs on. At
 // `run`'s limit of 5 in a row (the default 3: 4 in a row come every ~3 s at that rate).
 TEST(Runtime, FramesTornByPacketLossAreSkippedWithoutASlip) {
-  RuntimeConfig rc;
-  rc.duration_s = 3.0;
-  rc.loop.duration_s = 3.0;
+  RuntimeConfig rc = config(3.0);
   rc.loop.max_skipped_frames = 5;
   testing::CameraScript script;
   script.incomplete_fraction = 0.08;
