@@ -128,25 +128,33 @@ class Log {
 // start). Servoing starts once `warmup_frames` frames in a row came within 1.5 periods each;
 // the stage is at rest meanwhile, and each complete frame rehearses the detection (warm caches
 // for the first servoed frames). A camera that sends nothing is given first_frame_timeout_s, one
-// that streams settle_timeout_s; past that — or an interrupt, or the source closing, before the
-// stream settled — the error (the caller stops the source).
+// that streams settle_timeout_s; past that, or the stream ending, the error (the caller stops the
+// source). An interrupt ends it too, without an error: `interrupted`.
 std::optional<Error> settle(const RuntimeConfig& cfg, camera::FrameSource& source,
                             control::ServoLoop& servo, const std::atomic<bool>* interrupt,
-                            const std::optional<CpuTimes>& cpu_at_start) {
+                            const std::optional<CpuTimes>& cpu_at_start, bool& interrupted) {
   const double T = 1.0 / cfg.loop.scene.camera.fps;
   const double start = source.now_s();
   camera::Frame frame;
-  bool any = false;
+  std::uint64_t frames = 0;
   int steady = 0;
   double previous = -1.0;
+  interrupted = false;
   while (steady < cfg.warmup_frames) {
+    if (interrupt != nullptr && interrupt->load()) {
+      interrupted = true;
+      return std::nullopt;
+    }
     const double left =
-        start + (any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) - source.now_s();
-    if (left <= 0.0 || (interrupt != nullptr && interrupt->load())) break;
+        start + (frames > 0 ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) - source.now_s();
+    if (left <= 0.0) break;
     const FrameStatus st = source.next(frame, std::min(left, 0.5));
-    if (st == FrameStatus::kClosed) break;
+    if (st == FrameStatus::kClosed) {
+      return Error("camera: the stream ended during the warm-up, after " + std::to_string(frames) +
+                   " frames");
+    }
     if (st == FrameStatus::kTimeout) continue;
-    any = true;
+    ++frames;
     const bool regular = previous >= 0.0 && frame.arrival_s - previous < 1.5 * T &&
                          frame.missed_before == 0 && st == FrameStatus::kOk;
     steady = regular ? steady + 1 : 0;
@@ -158,8 +166,8 @@ std::optional<Error> settle(const RuntimeConfig& cfg, camera::FrameSource& sourc
   // On a virtual machine the likely cause may be the host's: say how much it took.
   const std::optional<double> steal = steal_pct(cpu_at_start, read_cpu_times());
   return Error("camera: the stream did not settle within " +
-               io::format_number(any ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) + " s (" +
-               std::to_string(cfg.warmup_frames) +
+               io::format_number(frames > 0 ? cfg.settle_timeout_s : cfg.first_frame_timeout_s) +
+               " s (" + std::to_string(cfg.warmup_frames) +
                " frames in a row within 1.5 frame periods each): is the camera streaming at " +
                io::format_number(cfg.loop.scene.camera.fps) + " fps?" +
                (steal && *steal >= 1.0
@@ -293,8 +301,7 @@ bool Loop::turn() noexcept {
                           : grace_until_ >= 0.0 ? grace_until_
                           : skip_due            ? std::min(skip_at, watchdog)
                                                 : watchdog;
-  const double timeout =
-      have_first_ ? std::max(0.0, deadline - now()) : cfg_.first_frame_timeout_s;
+  const double timeout = have_first_ ? std::max(0.0, deadline - now()) : cfg_.first_frame_timeout_s;
   const FrameStatus status = source_.next(frame_, timeout);
   const double got = now();
   if (status == FrameStatus::kClosed && !source_.live() && have_first_) {
@@ -620,9 +627,17 @@ Expected<RuntimeResult> run_runtime(const RuntimeConfig& cfg, camera::FrameSourc
   const std::optional<CpuTimes> cpu_at_start = read_cpu_times();
   if (auto s = source.start(); !s) return s.error();
   if (source.live()) {
-    if (std::optional<Error> e = settle(cfg, source, *servo, interrupt, cpu_at_start)) {
+    bool interrupted = false;
+    if (std::optional<Error> e =
+            settle(cfg, source, *servo, interrupt, cpu_at_start, interrupted)) {
       source.stop();
       return *e;
+    }
+    if (interrupted) {
+      source.stop();
+      res.stop_reason = "interrupted during the warm-up, before servoing: the stage did not move";
+      res.host_steal_pct = steal_pct(cpu_at_start, read_cpu_times());
+      return res;
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
