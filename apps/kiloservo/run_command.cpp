@@ -143,8 +143,10 @@ void print_table(const runtime::RuntimeResult& r, const nlohmann::json& j) {
     const auto& v = j[key];
     if (v.is_null()) return "n/a";
     if (v.is_number_integer()) return v.dump();  // counts in full (%.4g made 12345 "1.234e+04")
+    // Four significant digits, but never an exponent: a latency of 14760 µs, not 1.476e+04.
+    const double x = v.get<double>();
     char b[64];
-    std::snprintf(b, sizeof b, "%.4g", v.get<double>());
+    std::snprintf(b, sizeof b, std::abs(x) >= 1e4 ? "%.0f" : "%.4g", x);
     return b;
   };
   std::printf("\n  %-36s %s\n", "figure", "value");
