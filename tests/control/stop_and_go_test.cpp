@@ -121,6 +121,22 @@ struct FirstMove {
   bool moving = false;
   double end_s = 0.0;
   Vec2 target_um;
+
+  // Steps on from t = 1 ms with the stage at `at(t)` until a correction move begins after the move
+  // (or 0.2 s): the status last returned and its time `t`, and from when it was settling.
+  template <class At>
+  StopAndGoStatus until_correction(const testing::SyntheticView& view, At at, double& t,
+                                   double& settling_from) {
+    settling_from = -1.0;
+    StopAndGoStatus s = StopAndGoStatus::kMoving;
+    for (t = 1e-3; t < 0.2; t += 1e-3) {
+      const Vec2 p = at(t);
+      s = sg.step(t, view.features(p), p);
+      if (s == StopAndGoStatus::kSettling && settling_from < 0.0) settling_from = t;
+      if (s == StopAndGoStatus::kMoving && settling_from >= 0.0) break;
+    }
+    return s;
+  }
 };
 
 // A stage held short of the centre after the move (friction against a small error): once the
@@ -149,14 +165,9 @@ TEST(StopAndGo, AStageHeldOffTheCentreAfterTheMoveGetsACorrectionMove) {
   // Held 2 µm short from the move's end on: the correction when the error has stayed put for
   // correct_after_s.
   const Vec2 held = target_um - Vec2{2.0, 0.0};
-  double settling_from = -1.0;
-  StopAndGoStatus s = StopAndGoStatus::kMoving;
-  double t = 1e-3;
-  for (; t < 0.2; t += 1e-3) {
-    s = sg.step(t, view.features(held), held);
-    if (s == StopAndGoStatus::kSettling && settling_from < 0.0) settling_from = t;
-    if (s == StopAndGoStatus::kMoving && settling_from >= 0.0) break;
-  }
+  double t = 0.0, settling_from = 0.0;
+  StopAndGoStatus s = first.until_correction(
+      view, [&](double) { return held; }, t, settling_from);
   ASSERT_EQ(s, StopAndGoStatus::kMoving);
   EXPECT_NEAR(t - settling_from, cc.correct_after_s, 1.5e-3);
   EXPECT_EQ(sg.corrections(), 1U);
@@ -181,24 +192,17 @@ TEST(StopAndGo, AStageCreepingBackTooSlowlyGetsACorrectionMove) {
   const ControlConfig cc;
   FirstMove first(view, cc);
   ASSERT_TRUE(first.moving);
-  StopAndGo& sg = first.sg;
-  const double end = first.end_s;
-  const Vec2 target_um = first.target_um;
-  double settling_from = -1.0;
-  StopAndGoStatus s = StopAndGoStatus::kMoving;
-  double t = 1e-3;
-  for (; t < 0.2; t += 1e-3) {
-    const double back = t > end ? 20.0 - 0.05e3 * (t - end) : 20.0;
-    const Vec2 at = target_um + Vec2{back, 0.0};
-    s = sg.step(t, view.features(at), at);
-    if (s == StopAndGoStatus::kSettling && settling_from < 0.0) settling_from = t;
-    if (s == StopAndGoStatus::kMoving && settling_from >= 0.0) break;
-  }
+  const auto creeping = [&first](double t) {
+    const double back = t > first.end_s ? 20.0 - 0.05e3 * (t - first.end_s) : 20.0;
+    return first.target_um + Vec2{back, 0.0};
+  };
+  double t = 0.0, settling_from = 0.0;
+  const StopAndGoStatus s = first.until_correction(view, creeping, t, settling_from);
   ASSERT_EQ(s, StopAndGoStatus::kMoving);
   EXPECT_NEAR(t - settling_from, cc.correct_after_s, 1.5e-3);
-  EXPECT_EQ(sg.corrections(), 1U);
-  EXPECT_LT(norm(sg.error_um()), 1e-6);  // from where the stage is
-  EXPECT_LT(sg.v_ref_um_s().x, 0.0);     // back towards the centre
+  EXPECT_EQ(first.sg.corrections(), 1U);
+  EXPECT_LT(norm(first.sg.error_um()), 1e-6);  // from where the stage is
+  EXPECT_LT(first.sg.v_ref_um_s().x, 0.0);     // back towards the centre
 }
 
 TEST(StopAndGo, TheFirstStepTakesTheNearestFeatureAheadInTheRowNearestTheCentre) {
