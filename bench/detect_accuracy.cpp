@@ -16,6 +16,13 @@
 //   FP          detections farther than 2 px from every complete feature;
 //   CRLB        the Cramér–Rao bound of the 2-D centre error (below), and RMS / CRLB.
 //
+// A second table gives the systematic error against the sub-pixel phase (pixel locking): the
+// scene without noise (8-bit quantisation only), the stage stepped over one pixel in 20 steps
+// along x and then along y, and the error of the centre along the stepped axis, every matched
+// feature: its RMS and largest magnitude. It is the part of the error that no averaging over
+// noise removes, and it differs between features at different phases in the same image (the two
+// rows of the default strip, say), so it biases distances between features.
+//
 // Cramér–Rao bound. A straight edge at position a (across the edge) of contrast C, blurred by a
 // Gaussian of σ_b and integrated over unit pixels, gives pixel u of a profile across it the mean
 //   I(u) = B + C·s(u - a),   s(v) = ∫_{v-½}^{v+½} Φ(w/σ_b) dw,
@@ -28,6 +35,7 @@
 //   var(x_c) ≥ ½·1/(H·J),  var(y_c) ≥ ½·1/(W·J),  RMS_2D ≥ sqrt(var(x_c) + var(y_c)).
 // With vignetting, C is the mean shaded contrast over the image.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -326,6 +334,46 @@ Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
   return row;
 }
 
+// The systematic error along x (axis 0) or y (axis 1): the scene without noise, the stage stepped
+// over one pixel in kSteps steps along that axis: the RMS and the largest magnitude of the
+// centres' error along it.
+std::array<double, 2> phase_error(const sim::SceneConfig& scene, Detector detector, void* state,
+                                  int axis) {
+  constexpr int kSteps = 20;
+  sim::SceneConfig quiet = scene;
+  quiet.sensor.read_noise_grey = 0.0;
+  quiet.sensor.electrons_per_grey = 0.0;
+  auto sim_or = sim::CameraSimulator::create(quiet);
+  if (!sim_or) {
+    std::fprintf(stderr, "phase sweep: %s\n", sim_or.error().what().c_str());
+    std::exit(1);
+  }
+  auto& simulator = *sim_or;
+  Image image(simulator.width(), simulator.height());
+  const bool dark = quiet.pattern.feature_grey < quiet.pattern.background_grey;
+  const double um_per_px = axis == 0 ? quiet.camera.um_per_px_x : quiet.camera.um_per_px_y;
+  double sum_sq = 0.0, largest = 0.0;
+  long n = 0;
+  for (int k = 0; k < kSteps; ++k) {
+    const double offset = um_per_px * k / kSteps;
+    const Vec2 stage = axis == 0 ? Vec2{offset, 0.0} : Vec2{0.0, offset};
+    (void)simulator.render(stage, {}, 0, image.view());
+    const auto found = detector(image.view(), dark, state);
+    for (const auto& t : simulator.truth()) {
+      for (const auto& f : found) {
+        const Vec2 d = f.centre - t.centre_px;
+        if (norm(d) > 2.0) continue;
+        const double e = axis == 0 ? d.x : d.y;
+        sum_sq += e * e;
+        largest = std::max(largest, std::abs(e));
+        ++n;
+        break;
+      }
+    }
+  }
+  return {n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : NAN, largest};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -370,6 +418,29 @@ int main(int argc, char** argv) {
           100 * r.found_all, r.fp, bound, r.rms / bound);
       std::fflush(stdout);
     }
+  }
+
+  std::printf(
+      "\nSystematic error against the sub-pixel phase: no noise, the stage stepped over one pixel "
+      "in 20 steps along each axis\n\n");
+  std::printf("| scene | method | x RMS px | x max px | y RMS px | y max px |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  for (const auto& scene : scenes()) {
+    if (scene.name != "default" && scene.name.rfind("blur", 0) != 0) continue;
+    detect::DetectorWorkspace workspace(detect::DetectorConfig{}, scene.config.camera.width_px,
+                                        scene.config.camera.height_px);
+    DetectState edge{{}, &workspace};
+    const auto x = phase_error(scene.config, run_kiloservo, &edge, 0);
+    const auto y = phase_error(scene.config, run_kiloservo, &edge, 1);
+    std::printf("| %s | edge-fit | %.4f | %.4f | %.4f | %.4f |\n", scene.name.c_str(), x[0], x[1],
+                y[0], y[1]);
+#ifdef KILOSERVO_HAVE_OPENCV
+    const auto ox = phase_error(scene.config, run_opencv, nullptr, 0);
+    const auto oy = phase_error(scene.config, run_opencv, nullptr, 1);
+    std::printf("| %s | opencv | %.4f | %.4f | %.4f | %.4f |\n", scene.name.c_str(), ox[0], ox[1],
+                oy[0], oy[1]);
+#endif
+    std::fflush(stdout);
   }
   return 0;
 }

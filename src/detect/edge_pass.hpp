@@ -18,6 +18,15 @@
 // (detect_accuracy, blur σ 1.5 px, when this was introduced: RMS 0.0298 px that way, 0.0125 px
 // this way).
 //
+// Known limit, pixel locking: the end pixels of a window and of its level regions are cut at the
+// region's ends and taken as uniform over the pixel. The part kept is the one nearer the edge,
+// and the end pixels on the two sides lie at distances from the edge that differ with the edge's
+// sub-pixel phase, so their errors cancel only at phases 0 and ½. What is left swings with the
+// phase, largest near 0.3 and 0.7 (detect_accuracy's second table: at most 0.0083 px in y on the
+// default scene without noise). A parabola through each end pixel and its neighbours would
+// lessen it at larger blurs but make it worse at small ones; a correction that holds at every
+// blur needs the blur.
+//
 // Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
 // with the sums of the general path but none of its per-pixel checks. A top or bottom edge is
 // read a row at a time, 16 columns per SSE2 vector where the target has it; the windows' grey
