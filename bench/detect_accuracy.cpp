@@ -17,9 +17,9 @@
 //   CRLB        the Cramér–Rao bound of the 2-D centre error (below), and RMS / CRLB.
 //
 // A second table gives the systematic error against the sub-pixel phase (pixel locking): the
-// scene without noise (8-bit quantisation only), the stage stepped over one pixel in 20 steps
-// along x and then along y, and the error of the centre along the stepped axis, every matched
-// feature: its RMS and largest magnitude. It is the part of the error that no averaging over
+// stage stepped over one pixel in 20 steps along x and then along y, and at each step every
+// feature's mean error along the stepped axis over 32 noise realisations: their RMS and largest
+// magnitude (phase_error()). It is the part of the error that no averaging over
 // noise removes, and it differs between features at different phases in the same image (the two
 // rows of the default strip, say), so it biases distances between features.
 //
@@ -334,41 +334,52 @@ Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
   return row;
 }
 
-// The systematic error along x (axis 0) or y (axis 1): the scene without noise, the stage stepped
-// over one pixel in kSteps steps along that axis: the RMS and the largest magnitude of the
-// centres' error along it.
+// The systematic error along x (axis 0) or y (axis 1): the stage stepped over one pixel in kSteps
+// steps along that axis, and at each step the mean error of every feature over kRealisations
+// noise realisations of the same optical image (the noise dithers the 8-bit quantisation, which
+// alone would be a systematic error of its own on an edge along the pixel grid); the RMS and the
+// largest magnitude of those means along the axis. Each mean keeps a noise of its own, the
+// feature's error RMS over sqrt(kRealisations): a floor of the figure.
 std::array<double, 2> phase_error(const sim::SceneConfig& scene, Detector detector, void* state,
                                   int axis) {
   constexpr int kSteps = 20;
-  sim::SceneConfig quiet = scene;
-  quiet.sensor.read_noise_grey = 0.0;
-  quiet.sensor.electrons_per_grey = 0.0;
-  auto sim_or = sim::CameraSimulator::create(quiet);
+  constexpr int kRealisations = 32;
+  auto sim_or = sim::CameraSimulator::create(scene);
   if (!sim_or) {
     std::fprintf(stderr, "phase sweep: %s\n", sim_or.error().what().c_str());
     std::exit(1);
   }
   auto& simulator = *sim_or;
   Image image(simulator.width(), simulator.height());
-  const bool dark = quiet.pattern.feature_grey < quiet.pattern.background_grey;
-  const double um_per_px = axis == 0 ? quiet.camera.um_per_px_x : quiet.camera.um_per_px_y;
+  const bool dark = scene.pattern.feature_grey < scene.pattern.background_grey;
+  const double um_per_px = axis == 0 ? scene.camera.um_per_px_x : scene.camera.um_per_px_y;
   double sum_sq = 0.0, largest = 0.0;
   long n = 0;
   for (int k = 0; k < kSteps; ++k) {
     const double offset = um_per_px * k / kSteps;
-    const Vec2 stage = axis == 0 ? Vec2{offset, 0.0} : Vec2{0.0, offset};
-    (void)simulator.render(stage, {}, 0, image.view());
-    const auto found = detector(image.view(), dark, state);
-    for (const auto& t : simulator.truth()) {
-      for (const auto& f : found) {
-        const Vec2 d = f.centre - t.centre_px;
-        if (norm(d) > 2.0) continue;
-        const double e = axis == 0 ? d.x : d.y;
-        sum_sq += e * e;
-        largest = std::max(largest, std::abs(e));
-        ++n;
-        break;
+    simulator.render_optical(axis == 0 ? Vec2{offset, 0.0} : Vec2{0.0, offset}, {});
+    const std::vector<sim::FeatureTruth> truth(simulator.truth().begin(), simulator.truth().end());
+    std::vector<double> sum(truth.size(), 0.0);
+    std::vector<int> count(truth.size(), 0);
+    for (int r = 0; r < kRealisations; ++r) {
+      (void)simulator.digitise(static_cast<std::uint64_t>(2000 + r), image.view());
+      const auto found = detector(image.view(), dark, state);
+      for (std::size_t j = 0; j < truth.size(); ++j) {
+        for (const auto& f : found) {
+          const Vec2 d = f.centre - truth[j].centre_px;
+          if (norm(d) > 2.0) continue;
+          sum[j] += axis == 0 ? d.x : d.y;
+          ++count[j];
+          break;
+        }
       }
+    }
+    for (std::size_t j = 0; j < truth.size(); ++j) {
+      if (count[j] < kRealisations) continue;  // found every time only
+      const double mean = sum[j] / count[j];
+      sum_sq += mean * mean;
+      largest = std::max(largest, std::abs(mean));
+      ++n;
     }
   }
   return {n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : NAN, largest};
@@ -421,8 +432,8 @@ int main(int argc, char** argv) {
   }
 
   std::printf(
-      "\nSystematic error against the sub-pixel phase: no noise, the stage stepped over one pixel "
-      "in 20 steps along each axis\n\n");
+      "\nSystematic error against the sub-pixel phase: the stage stepped over one pixel in 20 "
+      "steps along each axis, each feature's mean error over 32 noise realisations\n\n");
   std::printf("| scene | method | x RMS px | x max px | y RMS px | y max px |\n");
   std::printf("|---|---|---|---|---|---|\n");
   for (const auto& scene : scenes()) {

@@ -228,7 +228,8 @@ LevelSums::Line level_line(const LevelSums& sums, int lo, int hi, bool linear) n
 }  // namespace
 
 bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
-                   std::array<int, 4>& count, Crowding& crowding, bool keep_points) noexcept {
+                   std::array<int, 4>& count, Crowding& crowding, Blur& blur,
+                   bool keep_points) noexcept {
   bordered_ = false;
   const std::array<Vec2, 4> c = corners_of(lines);
   const double ends[4][2] = {
@@ -273,6 +274,15 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   for (std::size_t e = 0; e < 4; ++e) {
     crowded[e] = neighbour[e] != Neighbour::clear || neighbour[e ^ 1u] == Neighbour::close;
   }
+  double gain = 0.0;  // K(σ) of the pixel locking
+  if (locking_ != nullptr) {
+    if (std::isnan(blur.sigma_px)) {
+      std::array<bool, 4> use{};
+      for (std::size_t e = 0; e < 4; ++e) use[e] = (fast[e] || inner[e]) && !crowded[e];
+      blur.sigma_px = measure_blur(lines, use, lo, hi);
+    }
+    if (std::isfinite(blur.sigma_px)) gain = locking_->gain(blur.sigma_px);
+  }
   for (std::size_t e = 0; e < 4; ++e) {
     const std::size_t count_e = n[e];
     if (count_e < 3) return false;
@@ -312,9 +322,12 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
         (gap_first >= 2.0 && gap_last >= 2.0) || (gap_first <= -2.0 && gap_last <= -2.0);
     first[e] = static_cast<int>(base);
     count[e] = static_cast<int>(count_e);
+    // Both levels the edge's own: the pixel locking's model holds (pixel_locking.hpp).
+    const bool own_levels = !crowded[e] && f == &fea[e];
     if (fast[e]) {
       if (wide) {
-        if (!fast_edge(e, lines[e], lo[e], step, count_e, b_line, f_line, keep_points)) {
+        if (!fast_edge(e, lines[e], lo[e], step, count_e, b_line, f_line, own_levels ? gain : 0.0,
+                       keep_points)) {
           return false;
         }
         continue;
@@ -333,6 +346,15 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     if (wide && inner[e] && packed_[e]) {
       sums = packed_positions(e, count_e, b_line, f_line);
       first_sums = &sums;
+      if (own_levels && gain != 0.0 && w_.residual_f != nullptr) {
+        float* terms = w_.residual_f;
+        locking_terms(lines[e], s[0], step, count_e, gain, terms);
+        for (std::size_t i = 0; i < count_e; ++i) {
+          t[i] -= terms[i];
+          sums.t -= terms[i];
+          sums.st -= (s[i] - sums.s0) * terms[i];
+        }
+      }
     } else if (!general_positions(e, count_e, b_line, f_line, fallback)) {
       return false;
     }
@@ -577,7 +599,7 @@ bool EdgePass::profile_levels(std::size_t e, const EdgeLine& line, int s_lo, int
 }
 
 bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std::size_t n,
-                         const LevelSums::Line& b, const LevelSums::Line& f,
+                         const LevelSums::Line& b, const LevelSums::Line& f, double gain,
                          bool keep_points) noexcept {
 #if defined(__SSE2__)
   const int m = static_cast<int>(2.0 * h_);
@@ -600,6 +622,16 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
   const __m128 vqf = _mm_set1_ps(q_first), vqs = _mm_set1_ps(q_slope);
   const __m128 vc1 = _mm_set1_ps(c1);
   const __m128 step4 = _mm_set1_ps(4.0F);
+  // The pixel locking K·g(w0) off each position (pixel_locking.hpp; gain 0: none).
+  const float k_lock = static_cast<float>(gain);
+  const __m128 vk = _mm_set1_ps(k_lock), vone = _mm_set1_ps(1.0F), vhalf = _mm_set1_ps(0.5F);
+  const auto unlocked = [&](__m128 dv, __m128 w0) {
+    const __m128 shape = _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(w0, vhalf), w0), _mm_sub_ps(vone, w0));
+    return _mm_sub_ps(dv, _mm_mul_ps(vk, shape));
+  };
+  const auto unlocked1 = [k_lock](float dq, float w0) {
+    return dq - k_lock * (w0 - 0.5F) * w0 * (1.0F - w0);
+  };
   const __m128i zero = _mm_setzero_si128();
   __m128 sd = _mm_setzero_ps(), sjd = _mm_setzero_ps();
   double sum_d = 0.0, sum_jd = 0.0;
@@ -612,10 +644,11 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
     for (; q + 4 <= count; q += 4) {
       const __m128 a0 = _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g0 + q)));
       const __m128 a1 = _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g1 + q)));
-      const __m128 inside = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(d + q), a0));
+      const __m128 w0 = _mm_loadu_ps(d + q);
+      const __m128 inside = _mm_add_ps(a1, _mm_mul_ps(w0, a0));
       const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
       const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
-      const __m128 dv = _mm_div_ps(num, den);
+      const __m128 dv = unlocked(_mm_div_ps(num, den), w0);
       _mm_storeu_ps(d + q, dv);
       sd = _mm_add_ps(sd, dv);
       sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
@@ -624,7 +657,8 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
     for (; q < count; ++q) {
       const float jf = static_cast<float>(q);
       const float inside = static_cast<float>(g1[q]) + d[q] * static_cast<float>(g0[q]);
-      const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+      const float dq =
+          unlocked1((inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf), d[q]);
       d[q] = dq;
       sum_d += dq;
       sum_jd += static_cast<double>(jf) * dq;
@@ -667,7 +701,7 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
             _mm_add_ps(_mm_cvtepi32_ps(g1s[v]), _mm_mul_ps(w0, _mm_cvtepi32_ps(g0s[v])));
         const __m128 num = _mm_sub_ps(inside, _mm_add_ps(vpf, _mm_mul_ps(vps, jg)));
         const __m128 den = _mm_add_ps(vqf, _mm_mul_ps(vqs, jg));
-        const __m128 dv = _mm_div_ps(num, den);
+        const __m128 dv = unlocked(_mm_div_ps(num, den), w0);
         _mm_storeu_ps(d + q + 4 * v, dv);
         sd = _mm_add_ps(sd, dv);
         sjd = _mm_add_ps(sjd, _mm_mul_ps(jg, dv));
@@ -684,7 +718,8 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
       const float w0 = w_first - c1 * static_cast<float>(q - i);
       const float inside =
           static_cast<float>(inner + final_px) + w0 * static_cast<float>(first_px - final_px);
-      const float dq = (inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf);
+      const float dq =
+          unlocked1((inside - (p_first + p_slope * jf)) / (q_first + q_slope * jf), w0);
       d[q] = dq;
       sum_d += dq;
       sum_jd += static_cast<double>(jf) * dq;
@@ -727,7 +762,8 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
   line = out;
   return true;
 #else
-  (void)e, (void)line, (void)s_lo, (void)step, (void)n, (void)b, (void)f, (void)keep_points;
+  (void)e, (void)line, (void)s_lo, (void)step, (void)n, (void)b, (void)f, (void)gain,
+      (void)keep_points;
   return false;
 #endif
 }
@@ -882,6 +918,64 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
   return line;
 }
 #endif
+
+double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
+                              const std::array<int, 4>& lo,
+                              const std::array<int, 4>& hi) const noexcept {
+  constexpr int kProfiles = 5;
+  const int reach = locking_->reach_px();
+  double sum_sq = 0.0;
+  double span_sq = 0.0;
+  for (std::size_t e = 0; e < 4; ++e) {
+    if (!use[e]) continue;
+    for (int k = 0; k < kProfiles; ++k) {
+      const int at = lo[e] + static_cast<int>((hi[e] - lo[e]) * (k + 0.5) / kProfiles);
+      const PixelLine line = profile(image_, kAlongX[e], at);
+      const int centre = floor_int(lines[e].at(at) + 0.5);
+      if (centre - reach < line.first || centre + reach > line.last) continue;
+      double previous = line.at(centre - reach);
+      for (int u = centre - reach + 1; u <= centre + reach; ++u) {
+        const double v = line.at(u);
+        sum_sq += (v - previous) * (v - previous);
+        previous = v;
+      }
+      const double span = line.at(centre + reach) - line.at(centre - reach);
+      span_sq += span * span;
+    }
+  }
+  if (!(span_sq > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return locking_->blur_from_ratio(sum_sq / span_sq);
+}
+
+void EdgePass::locking_terms(const EdgeLine& window, double s0, int step, std::size_t n,
+                             double gain, float* out) const noexcept {
+  // w_j = 1 - frac(x_j), x_j = t_j - h + ½ = x0 + b·j (inner_edge()'s w0), from x0's fraction
+  // plus a whole offset that keeps every x_j positive (truncation is then floor).
+  const double x0 = window.at(s0) - h_ + 0.5;
+  const double b = window.c1 * step;
+  const double offset = std::ceil(std::abs(b) * static_cast<double>(n)) + 1.0;
+  const float a = static_cast<float>(x0 - std::floor(x0) + offset);
+  const float bf = static_cast<float>(b);
+  const float g = static_cast<float>(gain);
+  std::size_t j = 0;
+#if defined(__SSE2__)
+  const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(bf), vg = _mm_set1_ps(g);
+  const __m128 one = _mm_set1_ps(1.0F), half = _mm_set1_ps(0.5F), four = _mm_set1_ps(4.0F);
+  __m128 jv = _mm_setr_ps(0, 1, 2, 3);
+  for (; j + 4 <= n; j += 4) {
+    const __m128 x = _mm_add_ps(va, _mm_mul_ps(vb, jv));
+    const __m128 w = _mm_sub_ps(one, _mm_sub_ps(x, _mm_cvtepi32_ps(_mm_cvttps_epi32(x))));
+    const __m128 shape = _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(w, half), w), _mm_sub_ps(one, w));
+    _mm_storeu_ps(out + j, _mm_mul_ps(vg, shape));
+    jv = _mm_add_ps(jv, four);
+  }
+#endif
+  for (; j < n; ++j) {
+    const float x = a + bf * static_cast<float>(j);
+    const float w = 1.0F - (x - static_cast<float>(static_cast<int>(x)));
+    out[j] = g * (w - 0.5F) * w * (1.0F - w);
+  }
+}
 
 void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
                             std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {

@@ -18,14 +18,11 @@
 // (detect_accuracy, blur σ 1.5 px, when this was introduced: RMS 0.0298 px that way, 0.0125 px
 // this way).
 //
-// Known limit, pixel locking: the end pixels of a window and of its level regions are cut at the
-// region's ends and taken as uniform over the pixel. The part kept is the one nearer the edge,
-// and the end pixels on the two sides lie at distances from the edge that differ with the edge's
-// sub-pixel phase, so their errors cancel only at phases 0 and ½. What is left swings with the
-// phase, largest near 0.3 and 0.7 (detect_accuracy's second table: at most 0.0083 px in y on the
-// default scene without noise). A parabola through each end pixel and its neighbours would
-// lessen it at larger blurs but make it worse at small ones; a correction that holds at every
-// blur needs the blur.
+// Pixel locking: the end pixels of a window and of its level regions, taken as uniform, make the
+// position err with the window's sub-pixel phase (pixel_locking.hpp). Where the model holds (2h
+// whole, every window and level pixel inside the image, both levels the edge's own), each
+// profile's position has K(σ)·g(w) taken off before the fit, σ the feature's blur (Blur),
+// measured by the first pass over it on the edges clear of neighbours (measure_blur()).
 //
 // Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
 // with the sums of the general path but none of its per-pixel checks. A top or bottom edge is
@@ -41,10 +38,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/core/vec2.hpp"
 #include "kiloservo/detect/edge_fit.hpp"
+#include "kiloservo/detect/pixel_locking.hpp"
 #include "kiloservo/detect/subpixel_edge.hpp"
 
 namespace kiloservo::detect::pass {
@@ -139,6 +138,12 @@ struct Crowding {
   std::array<Neighbour, 4> edge{};
 };
 
+// A feature's blur σ in px (pixel_locking.hpp), kept like Crowding: NaN until a pass measures it
+// (on edges clear of neighbours and of the image border; it stays NaN where none is).
+struct Blur {
+  double sigma_px = std::numeric_limits<double>::quiet_NaN();
+};
+
 // Global levels, used where the local ones are too close to tell the sides apart.
 struct Levels {
   double substrate;
@@ -163,17 +168,25 @@ struct Scratch {
 
 class EdgePass {
  public:
-  EdgePass(ConstGrayView image, double window_px, double corner_margin_px,
-           const Scratch& scratch) noexcept
-      : image_(image), h_(window_px), m_(corner_margin_px), w_(scratch) {}
+  // `locking`: the model that corrects the positions (nullptr, or one for another window: none).
+  EdgePass(ConstGrayView image, double window_px, double corner_margin_px, const Scratch& scratch,
+           const PixelLocking* locking = nullptr) noexcept
+      : image_(image),
+        h_(window_px),
+        m_(corner_margin_px),
+        w_(scratch),
+        locking_(locking != nullptr && locking->applies() && locking->window_px() == window_px
+                     ? locking
+                     : nullptr) {}
 
   // `lines` in (the windows' centres), refitted lines out; `first`/`count` give each edge's
   // points in the scratch arrays (s, t). `fallback`: the levels for a profile whose local levels
   // differ by less than 1 grey (nullptr: the pass fails instead).
   // `keep_points`: leave every edge's points (s, t) in the scratch (else only the lines count).
-  // `crowding`: the feature's, measured here unless known.
+  // `crowding` and `blur`: the feature's, measured here unless known.
   bool run(EdgeLine* lines, int step, const Levels* fallback, std::array<int, 4>& first,
-           std::array<int, 4>& count, Crowding& crowding, bool keep_points = true) noexcept;
+           std::array<int, 4>& count, Crowding& crowding, Blur& blur,
+           bool keep_points = true) noexcept;
 
   // Whether the last run() measured an edge profile by profile (windows or level pixels beyond
   // the image border): there the shrunk windows make the positions depend on the input line.
@@ -211,8 +224,21 @@ class EdgePass {
                       LevelSums& sub_sums, LevelSums& fea_sums) noexcept;
 
   // Positions d of a fast edge and its robust line; the new line into `line`.
+  // `gain`: K(σ) of the pixel locking to take off (0: none).
   bool fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std::size_t n,
-                 const LevelSums::Line& b, const LevelSums::Line& f, bool keep_points) noexcept;
+                 const LevelSums::Line& b, const LevelSums::Line& f, double gain,
+                 bool keep_points) noexcept;
+
+  // The feature's blur from the ratio ρ (pixel_locking.hpp) of five profiles on each edge that
+  // `use` marks, about the lines `lines`; NaN where no profile lies wholly inside the image.
+  [[nodiscard]] double measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
+                                    const std::array<int, 4>& lo,
+                                    const std::array<int, 4>& hi) const noexcept;
+
+  // The pixel locking K·g(w) of the windows centred on `window` at s = s0 + step·j, j < n, into
+  // out[j] (floats: it is a few thousandths of a pixel).
+  void locking_terms(const EdgeLine& window, double s0, int step, std::size_t n, double gain,
+                     float* out) const noexcept;
 
 #if defined(__SSE2__)
   // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,
@@ -269,6 +295,7 @@ class EdgePass {
   double h_;
   double m_;
   Scratch w_;
+  const PixelLocking* locking_;
   // Per edge: inner_edge() left first - final, whole + final and u0 + ½ + h in outside, sums and
   // half (else the window sum, zero and h).
   std::array<bool, 4> packed_{};

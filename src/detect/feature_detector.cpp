@@ -54,6 +54,7 @@ Error validate(const DetectorConfig& c) {
 
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
     : labelling_(max_width, max_height, std::max(4 * config.max_features, 4096)),
+      locking_(config.edge_window_px),
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
       lines_(features_.size()),
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
@@ -96,18 +97,19 @@ struct FeatureFit {
   std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
   std::array<int, 4> count{};
   pass::Crowding crowding;  // measured by the first pass, kept by the next
+  pass::Blur blur;          // likewise
 };
 
 class EdgeFitter {
  public:
   EdgeFitter(ConstGrayView image, const DetectorConfig& config, const pass::Levels& global,
-             bool brighter, const pass::Scratch& scratch) noexcept
+             bool brighter, const pass::Scratch& scratch, const PixelLocking& locking) noexcept
       : image_(image),
         global_(global),
         reach_(static_cast<int>(std::ceil(config.edge_window_px)) + 4),
         brighter_(brighter),
         scratch_(scratch),
-        pass_(image, config.edge_window_px, config.corner_margin_px, scratch) {}
+        pass_(image, config.edge_window_px, config.corner_margin_px, scratch, &locking) {}
 
   // Coarse lines from the level crossings on the central half of each edge.
   bool coarse(const Box& box, FeatureFit& fit) noexcept {
@@ -143,7 +145,7 @@ class EdgeFitter {
 
   // One refinement: area edge points along the straight length of each edge, robust lines.
   bool refine(FeatureFit& fit, int step, bool keep_points) noexcept {
-    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding,
+    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding, fit.blur,
                      keep_points);
   }
 
@@ -308,7 +310,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
                               ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
                               ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
                               ws.d_.data(),       ws.residual_f_.data()};
-  EdgeFitter fitter(image, config, global, bright, scratch);
+  EdgeFitter fitter(image, config, global, bright, scratch, ws.locking_);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;

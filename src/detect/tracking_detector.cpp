@@ -110,7 +110,7 @@ struct TrackingAccess {
                                 ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
                                 ws.d_.data(),       ws.residual_f_.data()};
     pass::EdgePass edge_pass(image, config.detector.edge_window_px,
-                             config.detector.corner_margin_px, scratch);
+                             config.detector.corner_margin_px, scratch, &ws.full_.pixel_locking());
     std::array<int, 4> first{}, count{};
     pass::Crowding crowding;
     for (std::size_t e = 0; e < 4; ++e) {
@@ -118,8 +118,10 @@ struct TrackingAccess {
       crowding.edge[e] =
           n == pass::Neighbour::unknown && step == 1 ? pass::Neighbour::unmeasured : n;
     }
-    const bool ok =
-        edge_pass.run(track.lines, step, nullptr, first, count, crowding, /*keep_points=*/false);
+    pass::Blur blur{track.blur_px};
+    const bool ok = edge_pass.run(track.lines, step, nullptr, first, count, crowding, blur,
+                                  /*keep_points=*/false);
+    track.blur_px = blur.sigma_px;
     for (std::size_t e = 0; e < 4; ++e) {
       track.neighbour[e] = static_cast<std::uint8_t>(crowding.edge[e]);
     }

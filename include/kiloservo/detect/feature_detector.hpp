@@ -30,6 +30,7 @@
 #include "kiloservo/detect/edge_fit.hpp"
 #include "kiloservo/detect/labelling.hpp"
 #include "kiloservo/detect/otsu.hpp"
+#include "kiloservo/detect/pixel_locking.hpp"
 
 namespace kiloservo::detect {
 
@@ -107,10 +108,13 @@ class DetectorWorkspace {
   [[nodiscard]] int failed_fits() const noexcept { return failed_fits_; }
   // Pixels at 255, estimated from the histogram's sample.
   [[nodiscard]] int saturated_px() const noexcept { return saturated_px_; }
+  // The edge pass's pixel-locking model for the configuration's edge_window_px.
+  [[nodiscard]] const PixelLocking& pixel_locking() const noexcept { return locking_; }
 
  private:
   friend struct DetectorAccess;
   LabellingWorkspace labelling_;
+  PixelLocking locking_;
   Histogram histogram_{};
   OtsuResult otsu_;
   Polarity polarity_used_ = Polarity::bright;

@@ -31,6 +31,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -98,6 +99,8 @@ class TrackingWorkspace {
     // What lies beyond each edge's substrate level region (edge_pass.hpp's Neighbour, 0 not
     // measured yet): measured by the first refit, kept by the next.
     std::uint8_t neighbour[4] = {};
+    // The blur of its edges in px (pixel_locking.hpp; NaN not measured yet): likewise.
+    double blur_px = std::numeric_limits<double>::quiet_NaN();
   };
 
  private:

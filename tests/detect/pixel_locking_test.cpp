@@ -1,0 +1,102 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/pixel_locking.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <vector>
+
+#include "kiloservo/detect/feature_detector.hpp"
+#include "kiloservo/sim/camera_simulator.hpp"
+
+namespace kiloservo::detect {
+namespace {
+
+TEST(PixelLocking, TheModelErrsWithTheWindowPhaseAsKTimesTheShape) {
+  const PixelLocking locking(2.0);
+  ASSERT_TRUE(locking.applies());
+  // None at phases 0 and ½ (weights ½ and 1).
+  EXPECT_NEAR(PixelLocking::model_error(0.8, 2.0, 0.5), 0.0, 1e-12);
+  EXPECT_NEAR(PixelLocking::model_error(0.8, 2.0, 1.0), 0.0, 1e-12);
+  // About 0.005 px at most at a blur of 0.8 px. The shape holds to a tenth of the peak, or to
+  // 0.0002 px where the locking is that small (σ 0.5 px: its peak is 0.0006 px).
+  EXPECT_NEAR(locking.gain(0.8) * PixelLocking::shape(0.2), -0.005, 0.001);
+  for (const double sigma : {0.5, 0.8, 1.2, 1.5, 2.0}) {
+    const double k = locking.gain(sigma);
+    const double peak = std::abs(k * PixelLocking::shape(0.25));
+    for (double w = 0.05; w < 1.0; w += 0.05) {
+      EXPECT_NEAR(PixelLocking::model_error(sigma, 2.0, w), k * PixelLocking::shape(w),
+                  std::max(0.1 * peak, 2e-4))
+          << "sigma " << sigma << ", w " << w;
+    }
+  }
+}
+
+TEST(PixelLocking, TheBlurComesBackFromTheRatioOfItsProfile) {
+  const PixelLocking locking(2.0);
+  EXPECT_EQ(locking.reach_px(), 3);
+  for (const double sigma : {0.6, 0.8, 1.0, 1.5, 2.0}) {
+    for (const double phase : {-0.4, 0.0, 0.25}) {
+      const double ratio = PixelLocking::model_ratio(sigma, locking.reach_px(), phase);
+      EXPECT_NEAR(locking.blur_from_ratio(ratio), sigma, 0.1 * sigma)
+          << "sigma " << sigma << ", phase " << phase;
+    }
+  }
+  // Out of the table's range: its ends, never NaN.
+  EXPECT_EQ(locking.blur_from_ratio(2.0), 0.1);
+  EXPECT_EQ(locking.blur_from_ratio(0.0), 4.0);
+  EXPECT_TRUE(std::isfinite(locking.gain(100.0)));
+  EXPECT_TRUE(std::isfinite(locking.gain(0.0)));
+}
+
+TEST(PixelLocking, AWindowOfAFractionalPixelCountIsNotModelled) {
+  EXPECT_FALSE(PixelLocking(1.25).applies());
+  EXPECT_TRUE(PixelLocking(1.5).applies());
+}
+
+// The systematic error of the detected centres in y against the sub-pixel phase: the default
+// scene stepped over one pixel in y; at each step the mean error of the features of a row (same
+// phase) over 16 noise realisations, which dithers the 8-bit quantisation. Without the
+// correction it reaches 0.0055 px; with it, 0.0011 px.
+TEST(PixelLocking, TheDetectorTakesItOffTheCentres) {
+  const sim::SceneConfig scene;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator) << simulator.error().what();
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace workspace(config, image.width(), image.height());
+  double worst = 0.0;
+  for (int k = 0; k < 10; ++k) {
+    simulator->render_optical({0.0, scene.camera.um_per_px_y * k / 10.0}, {});
+    const std::vector<sim::FeatureTruth> truth(simulator->truth().begin(),
+                                               simulator->truth().end());
+    std::map<long, std::pair<double, int>> rows;  // by the row's y in 1/100 px
+    for (int r = 0; r < 16; ++r) {
+      ASSERT_EQ(simulator->digitise(static_cast<std::uint64_t>(100 + r), image.view()),
+                sim::RenderStatus::ok);
+      ASSERT_EQ(detect(image.view(), config, workspace), DetectStatus::ok);
+      for (const auto& t : truth) {
+        // Well inside the image: no edge near its border.
+        if (t.centre_px.x < 45 || t.centre_px.x > image.width() - 45) continue;
+        if (t.centre_px.y < 16 || t.centre_px.y > image.height() - 16) continue;
+        for (const Feature& f : workspace.features()) {
+          if (norm(f.centre_px - t.centre_px) > 1.0) continue;
+          auto& row = rows[std::lround(100.0 * t.centre_px.y)];
+          row.first += f.centre_px.y - t.centre_px.y;
+          row.second += 1;
+        }
+      }
+    }
+    ASSERT_FALSE(rows.empty());
+    for (const auto& [y, sum] : rows) {
+      EXPECT_GE(sum.second, 16 * 4) << "row " << static_cast<double>(y) / 100.0;
+      worst = std::max(worst, std::abs(sum.first / sum.second));
+    }
+  }
+  EXPECT_LT(worst, 0.0025);
+}
+
+}  // namespace
+}  // namespace kiloservo::detect
