@@ -19,9 +19,9 @@
 // A second table gives the systematic error against the sub-pixel phase (pixel locking): the
 // stage stepped over one pixel in 20 steps along x and then along y, and at each step every
 // feature's mean error along the stepped axis over 32 noise realisations: their RMS and largest
-// magnitude (phase_error()). It is the part of the error that no averaging over
-// noise removes, and it differs between features at different phases in the same image (the two
-// rows of the default strip, say), so it biases distances between features.
+// magnitude, features 5 px or more inside the image (phase_error()). It is the part of the error
+// that no averaging over noise removes, and it differs between features at different phases in the
+// same image (the two rows of the default strip, say), so it biases distances between features.
 //
 // Cramér–Rao bound. A straight edge at position a (across the edge) of contrast C, blurred by a
 // Gaussian of σ_b and integrated over unit pixels, gives pixel u of a profile across it the mean
@@ -235,15 +235,16 @@ struct Row {
   long fp = 0, expected = 0, truth = 0;
 };
 
-// True centres whose outline is at least 1 px inside the image.
-bool well_inside(const sim::SceneConfig& s, Vec2 c) {
+// True centres whose outline is at least `margin_px` inside the image.
+bool well_inside(const sim::SceneConfig& s, Vec2 c, double margin_px = 1.0) {
   const double th = s.camera.rotation_deg * M_PI / 180.0;
   const double hw = 0.5 * s.pattern.feature_width_um / s.camera.um_per_px_x;
   const double hh = 0.5 * s.pattern.feature_height_um / s.camera.um_per_px_y;
   const double ex = hw * std::abs(std::cos(th)) + hh * std::abs(std::sin(th));
   const double ey = hw * std::abs(std::sin(th)) + hh * std::abs(std::cos(th));
-  return c.x - ex >= 0.5 && c.y - ey >= 0.5 && c.x + ex <= s.camera.width_px - 1.5 &&
-         c.y + ey <= s.camera.height_px - 1.5;
+  const double lo = margin_px - 0.5;
+  return c.x - ex >= lo && c.y - ey >= lo && c.x + ex <= s.camera.width_px - 0.5 - margin_px &&
+         c.y + ey <= s.camera.height_px - 0.5 - margin_px;
 }
 
 Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
@@ -338,12 +339,15 @@ Row evaluate(const Scene& scene, Detector detector, void* state, int positions,
 // steps along that axis, and at each step the mean error of every feature over kRealisations
 // noise realisations of the same optical image (the noise dithers the 8-bit quantisation, which
 // alone would be a systematic error of its own on an edge along the pixel grid); the RMS and the
-// largest magnitude of those means along the axis. Each mean keeps a noise of its own, the
+// largest magnitude of those means along the axis, over the features whose outline lies 5 px or
+// more inside the image (an edge nearer the border has windows cut by it, and an error of its own
+// that the main table's maximum shows). Each mean keeps a noise of its own, the
 // feature's error RMS over sqrt(kRealisations): a floor of the figure.
 std::array<double, 2> phase_error(const sim::SceneConfig& scene, Detector detector, void* state,
                                   int axis) {
   constexpr int kSteps = 20;
   constexpr int kRealisations = 32;
+  constexpr double kInsidePx = 5.0;  // the edge pass's windows and level regions inside
   auto sim_or = sim::CameraSimulator::create(scene);
   if (!sim_or) {
     std::fprintf(stderr, "phase sweep: %s\n", sim_or.error().what().c_str());
@@ -376,6 +380,7 @@ std::array<double, 2> phase_error(const sim::SceneConfig& scene, Detector detect
     }
     for (std::size_t j = 0; j < truth.size(); ++j) {
       if (count[j] < kRealisations) continue;  // found every time only
+      if (!well_inside(scene, truth[j].centre_px, kInsidePx)) continue;
       const double mean = sum[j] / count[j];
       sum_sq += mean * mean;
       largest = std::max(largest, std::abs(mean));
@@ -433,7 +438,8 @@ int main(int argc, char** argv) {
 
   std::printf(
       "\nSystematic error against the sub-pixel phase: the stage stepped over one pixel in 20 "
-      "steps along each axis, each feature's mean error over 32 noise realisations\n\n");
+      "steps along each axis, each feature's mean error over 32 noise realisations, features 5 px "
+      "or more inside the image\n\n");
   std::printf("| scene | method | x RMS px | x max px | y RMS px | y max px |\n");
   std::printf("|---|---|---|---|---|---|\n");
   for (const auto& scene : scenes()) {

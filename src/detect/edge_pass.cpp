@@ -922,29 +922,30 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
 double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
                               const std::array<int, 4>& lo,
                               const std::array<int, 4>& hi) const noexcept {
-  constexpr int kProfiles = 5;
+  constexpr int kProfiles = 2;  // an edge's: its blur to a few per cent is all K(σ) needs
   const int reach = locking_->reach_px();
-  double sum_sq = 0.0;
-  double span_sq = 0.0;
+  std::int64_t sum_sq = 0;
+  std::int64_t span_sq = 0;
   for (std::size_t e = 0; e < 4; ++e) {
     if (!use[e]) continue;
     for (int k = 0; k < kProfiles; ++k) {
-      const int at = lo[e] + static_cast<int>((hi[e] - lo[e]) * (k + 0.5) / kProfiles);
+      const int at = lo[e] + (hi[e] - lo[e]) * (2 * k + 1) / (2 * kProfiles);
       const PixelLine line = profile(image_, kAlongX[e], at);
       const int centre = floor_int(lines[e].at(at) + 0.5);
       if (centre - reach < line.first || centre + reach > line.last) continue;
-      double previous = line.at(centre - reach);
-      for (int u = centre - reach + 1; u <= centre + reach; ++u) {
-        const double v = line.at(u);
+      const std::uint8_t* p = line.origin + (centre - reach) * line.step;
+      int previous = p[0];
+      for (int u = 1; u <= 2 * reach; ++u) {
+        const int v = p[u * line.step];
         sum_sq += (v - previous) * (v - previous);
         previous = v;
       }
-      const double span = line.at(centre + reach) - line.at(centre - reach);
+      const int span = previous - p[0];
       span_sq += span * span;
     }
   }
-  if (!(span_sq > 0.0)) return std::numeric_limits<double>::quiet_NaN();
-  return locking_->blur_from_ratio(sum_sq / span_sq);
+  if (span_sq <= 0) return std::numeric_limits<double>::quiet_NaN();
+  return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
 }
 
 void EdgePass::locking_terms(const EdgeLine& window, double s0, int step, std::size_t n,

@@ -229,7 +229,7 @@ class EdgePass {
                  const LevelSums::Line& b, const LevelSums::Line& f, double gain,
                  bool keep_points) noexcept;
 
-  // The feature's blur from the ratio ρ (pixel_locking.hpp) of five profiles on each edge that
+  // The feature's blur from the ratio ρ (pixel_locking.hpp) of two profiles on each edge that
   // `use` marks, about the lines `lines`; NaN where no profile lies wholly inside the image.
   [[nodiscard]] double measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
                                     const std::array<int, 4>& lo,

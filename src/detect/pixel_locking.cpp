@@ -81,8 +81,16 @@ PixelLocking::PixelLocking(double window_px) noexcept
 double PixelLocking::blur_from_ratio(double ratio) const noexcept {
   if (!(ratio < ratio_.front())) return kMinSigma;
   if (!(ratio > ratio_.back())) return kMaxSigma;
-  std::size_t i = 0;
-  while (i + 2 < ratio_.size() && ratio_[i + 1] >= ratio) ++i;
+  // ratio_ falls: the last entry at or above the ratio, by bisection.
+  std::size_t i = 0, j = ratio_.size() - 1;  // ratio_[i] >= ratio > ratio_[j]
+  while (j - i > 1) {
+    const std::size_t mid = (i + j) / 2;
+    if (ratio_[mid] >= ratio) {
+      i = mid;
+    } else {
+      j = mid;
+    }
+  }
   const double f = (ratio_[i] - ratio) / (ratio_[i] - ratio_[i + 1]);
   return std::exp(log_sigma_[i] + f * (log_sigma_[i + 1] - log_sigma_[i]));
 }

@@ -56,14 +56,13 @@ TEST(PixelLocking, AWindowOfAFractionalPixelCountIsNotModelled) {
   EXPECT_TRUE(PixelLocking(1.5).applies());
 }
 
-// The systematic error of the detected centres in y against the sub-pixel phase: the default
+// The largest systematic error of the detected centres in y against the sub-pixel phase: the
 // scene stepped over one pixel in y; at each step the mean error of the features of a row (same
-// phase) over 16 noise realisations, which dithers the 8-bit quantisation. Without the
-// correction it reaches 0.0055 px; with it, 0.0011 px.
-TEST(PixelLocking, TheDetectorTakesItOffTheCentres) {
-  const sim::SceneConfig scene;
+// phase) over 16 noise realisations, which dithers the 8-bit quantisation.
+double worst_row_error(const sim::SceneConfig& scene) {
   auto simulator = sim::CameraSimulator::create(scene);
-  ASSERT_TRUE(simulator) << simulator.error().what();
+  EXPECT_TRUE(simulator) << simulator.error().what();
+  if (!simulator) return 1.0;
   Image image(simulator->width(), simulator->height());
   const DetectorConfig config;
   DetectorWorkspace workspace(config, image.width(), image.height());
@@ -74,9 +73,9 @@ TEST(PixelLocking, TheDetectorTakesItOffTheCentres) {
                                                simulator->truth().end());
     std::map<long, std::pair<double, int>> rows;  // by the row's y in 1/100 px
     for (int r = 0; r < 16; ++r) {
-      ASSERT_EQ(simulator->digitise(static_cast<std::uint64_t>(100 + r), image.view()),
+      EXPECT_EQ(simulator->digitise(static_cast<std::uint64_t>(100 + r), image.view()),
                 sim::RenderStatus::ok);
-      ASSERT_EQ(detect(image.view(), config, workspace), DetectStatus::ok);
+      EXPECT_EQ(detect(image.view(), config, workspace), DetectStatus::ok);
       for (const auto& t : truth) {
         // Well inside the image: no edge near its border.
         if (t.centre_px.x < 45 || t.centre_px.x > image.width() - 45) continue;
@@ -89,13 +88,22 @@ TEST(PixelLocking, TheDetectorTakesItOffTheCentres) {
         }
       }
     }
-    ASSERT_FALSE(rows.empty());
+    EXPECT_FALSE(rows.empty());
     for (const auto& [y, sum] : rows) {
       EXPECT_GE(sum.second, 16 * 4) << "row " << static_cast<double>(y) / 100.0;
       worst = std::max(worst, std::abs(sum.first / sum.second));
     }
   }
-  EXPECT_LT(worst, 0.0025);
+  return worst;
+}
+
+// Without the correction the default scene's reaches 0.0055 px, and 0.0068 px at a blur of 1.5 px
+// (which the detector measures from the edges); with it, 0.0011 and 0.0019 px.
+TEST(PixelLocking, TheDetectorTakesItOffTheCentres) {
+  sim::SceneConfig scene;
+  EXPECT_LT(worst_row_error(scene), 0.0025);
+  scene.optics.blur_sigma_px = 1.5;
+  EXPECT_LT(worst_row_error(scene), 0.0025);
 }
 
 }  // namespace
