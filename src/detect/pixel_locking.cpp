@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace kiloservo::detect {
@@ -11,6 +12,9 @@ namespace {
 constexpr double kMinSigma = 0.1;
 constexpr double kMaxSigma = 4.0;
 constexpr double kLevelPx = 2.0;  // the pass's level regions beyond each window end
+// The detector's bounds of edge_window_px (feature_detector.cpp's validate()).
+constexpr double kMinWindowPx = 1.0;
+constexpr double kMaxWindowPx = 8.0;
 
 // ∫ Φ: x·Φ(x) + φ(x).
 double integral_of_cdf(double x) noexcept {
@@ -61,8 +65,11 @@ double PixelLocking::model_ratio(double sigma_px, int reach_px, double phase) no
 
 PixelLocking::PixelLocking(double window_px) noexcept
     : h_(window_px),
-      reach_(static_cast<int>(std::ceil(window_px)) + 1),
-      applies_(std::abs(2.0 * window_px - std::round(2.0 * window_px)) < 1e-9) {
+      reach_(0),
+      applies_(window_px >= kMinWindowPx && window_px <= kMaxWindowPx &&
+               std::abs(2.0 * window_px - std::round(2.0 * window_px)) < 1e-9) {
+  if (!applies_) return;  // a window outside the detector's bounds (validate()) too: no tables
+  reach_ = static_cast<int>(std::ceil(window_px)) + 1;
   constexpr int kPhases = 32;
   const double lo = std::log(kMinSigma);
   const double hi = std::log(kMaxSigma);
@@ -79,6 +86,7 @@ PixelLocking::PixelLocking(double window_px) noexcept
 }
 
 double PixelLocking::blur_from_ratio(double ratio) const noexcept {
+  if (!applies_) return std::numeric_limits<double>::quiet_NaN();
   if (!(ratio < ratio_.front())) return kMinSigma;
   if (!(ratio > ratio_.back())) return kMaxSigma;
   // ratio_ falls: the last entry at or above the ratio, by bisection.
@@ -96,6 +104,7 @@ double PixelLocking::blur_from_ratio(double ratio) const noexcept {
 }
 
 double PixelLocking::gain(double sigma_px) const noexcept {
+  if (!applies_) return 0.0;
   const double x =
       std::clamp(std::log(std::max(sigma_px, kMinSigma)), log_sigma_.front(), log_sigma_.back());
   const double step = (log_sigma_.back() - log_sigma_.front()) / (kSigmas - 1);

@@ -54,6 +54,13 @@ TEST(PixelLocking, TheBlurComesBackFromTheRatioOfItsProfile) {
 TEST(PixelLocking, AWindowOfAFractionalPixelCountIsNotModelled) {
   EXPECT_FALSE(PixelLocking(1.25).applies());
   EXPECT_TRUE(PixelLocking(1.5).applies());
+  // Outside the detector's bounds (a workspace built before validate()): none, no tables.
+  for (const double h : {0.0, -2.0, 1e9, std::nan("")}) {
+    const PixelLocking none(h);
+    EXPECT_FALSE(none.applies());
+    EXPECT_EQ(none.gain(0.8), 0.0);
+    EXPECT_TRUE(std::isnan(none.blur_from_ratio(0.3)));
+  }
 }
 
 // The largest systematic error of the detected centres in y against the sub-pixel phase: the

@@ -32,14 +32,16 @@ class PixelLocking {
   explicit PixelLocking(double window_px) noexcept;
 
   [[nodiscard]] double window_px() const noexcept { return h_; }
-  // Whether the model holds: 2h whole (the window's end pixels then have weights w and 1 - w).
+  // Whether the model holds: 2h whole (the window's end pixels then have weights w and 1 - w)
+  // and h within the detector's bounds, 1 .. 8 px (else there are no tables).
   [[nodiscard]] bool applies() const noexcept { return applies_; }
   // R: the half width, in whole pixels, of the profile that measures the blur.
   [[nodiscard]] int reach_px() const noexcept { return reach_; }
 
-  // σ in px from a measured ratio ρ (clamped to the table's range, 0.1 .. 4 px).
+  // σ in px from a measured ratio ρ (clamped to the table's range, 0.1 .. 4 px; NaN where the
+  // model does not apply).
   [[nodiscard]] double blur_from_ratio(double ratio) const noexcept;
-  // K(σ), interpolated in log σ (clamped to the table's range).
+  // K(σ), interpolated in log σ (clamped to the table's range; 0 where the model does not apply).
   [[nodiscard]] double gain(double sigma_px) const noexcept;
 
   static double shape(double w) noexcept { return (w - 0.5) * w * (1.0 - w); }
