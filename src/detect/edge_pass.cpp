@@ -344,17 +344,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     LineSums sums;
     const LineSums* first_sums = nullptr;
     if (wide && inner[e] && packed_[e]) {
-      sums = packed_positions(e, count_e, b_line, f_line);
+      sums = packed_positions(e, count_e, b_line, f_line, own_levels ? gain : 0.0);
       first_sums = &sums;
-      if (own_levels && gain != 0.0 && w_.residual_f != nullptr) {
-        float* terms = w_.residual_f;
-        locking_terms(lines[e], s[0], step, count_e, gain, terms);
-        for (std::size_t i = 0; i < count_e; ++i) {
-          t[i] -= terms[i];
-          sums.t -= terms[i];
-          sums.st -= (s[i] - sums.s0) * terms[i];
-        }
-      }
     } else if (!general_positions(e, count_e, b_line, f_line, fallback)) {
       return false;
     }
@@ -623,14 +614,14 @@ bool EdgePass::fast_edge(std::size_t e, EdgeLine& line, int s_lo, int step, std:
   const __m128 vc1 = _mm_set1_ps(c1);
   const __m128 step4 = _mm_set1_ps(4.0F);
   // The pixel locking K·g(w0) off each position (pixel_locking.hpp; gain 0: none).
-  const float k_lock = static_cast<float>(gain);
-  const __m128 vk = _mm_set1_ps(k_lock), vone = _mm_set1_ps(1.0F), vhalf = _mm_set1_ps(0.5F);
+  const __m128 vk = _mm_set1_ps(static_cast<float>(gain)), vone = _mm_set1_ps(1.0F),
+               vhalf = _mm_set1_ps(0.5F);
   const auto unlocked = [&](__m128 dv, __m128 w0) {
     const __m128 shape = _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(w0, vhalf), w0), _mm_sub_ps(vone, w0));
     return _mm_sub_ps(dv, _mm_mul_ps(vk, shape));
   };
-  const auto unlocked1 = [k_lock](float dq, float w0) {
-    return dq - k_lock * (w0 - 0.5F) * w0 * (1.0F - w0);
+  const auto unlocked1 = [gain](float dq, float w0) {
+    return dq - static_cast<float>(gain * PixelLocking::shape(w0));
   };
   const __m128i zero = _mm_setzero_si128();
   __m128 sd = _mm_setzero_ps(), sjd = _mm_setzero_ps();
@@ -948,36 +939,6 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
   return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
 }
 
-void EdgePass::locking_terms(const EdgeLine& window, double s0, int step, std::size_t n,
-                             double gain, float* out) const noexcept {
-  // w_j = 1 - frac(x_j), x_j = t_j - h + ½ = x0 + b·j (inner_edge()'s w0), from x0's fraction
-  // plus a whole offset that keeps every x_j positive (truncation is then floor).
-  const double x0 = window.at(s0) - h_ + 0.5;
-  const double b = window.c1 * step;
-  const double offset = std::ceil(std::abs(b) * static_cast<double>(n)) + 1.0;
-  const float a = static_cast<float>(x0 - std::floor(x0) + offset);
-  const float bf = static_cast<float>(b);
-  const float g = static_cast<float>(gain);
-  std::size_t j = 0;
-#if defined(__SSE2__)
-  const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(bf), vg = _mm_set1_ps(g);
-  const __m128 one = _mm_set1_ps(1.0F), half = _mm_set1_ps(0.5F), four = _mm_set1_ps(4.0F);
-  __m128 jv = _mm_setr_ps(0, 1, 2, 3);
-  for (; j + 4 <= n; j += 4) {
-    const __m128 x = _mm_add_ps(va, _mm_mul_ps(vb, jv));
-    const __m128 w = _mm_sub_ps(one, _mm_sub_ps(x, _mm_cvtepi32_ps(_mm_cvttps_epi32(x))));
-    const __m128 shape = _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(w, half), w), _mm_sub_ps(one, w));
-    _mm_storeu_ps(out + j, _mm_mul_ps(vg, shape));
-    jv = _mm_add_ps(jv, four);
-  }
-#endif
-  for (; j < n; ++j) {
-    const float x = a + bf * static_cast<float>(j);
-    const float w = 1.0F - (x - static_cast<float>(static_cast<int>(x)));
-    out[j] = g * (w - 0.5F) * w * (1.0F - w);
-  }
-}
-
 void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
                             std::size_t& n, LevelSums& sub, LevelSums& fea) noexcept {
   bordered_ = true;
@@ -1246,7 +1207,7 @@ void EdgePass::columns(const std::uint8_t* origin, std::ptrdiff_t across, int i,
 }
 
 LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
-                                    const LevelSums::Line& f) noexcept {
+                                    const LevelSums::Line& f, double gain) noexcept {
   using V2 = double __attribute__((vector_size(16)));
   const std::size_t base = w_.stride * e;
   const double* __restrict s = w_.s + base;
@@ -1268,6 +1229,7 @@ LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSum
   const V2 hp0 = {h * p0, h * p0}, hp1 = {h * p1, h * p1};
   const V2 vq0 = {q0, q0}, vq1 = {q1, q1};
   const V2 vs0 = {s0, s0}, vt0 = {t0, t0};
+  const V2 vk = {gain, gain}, one = {1.0, 1.0}, half = {0.5, 0.5};
   V2 ds = {}, dss = {}, dt = {}, dst = {};
   const auto load = [](const double* p) {
     V2 v;
@@ -1282,7 +1244,8 @@ LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSum
     const V2 inside = load(g1 + i) + w0 * load(g0 + i);
     const V2 num = inside - (hp0 + hp1 * sv);
     const V2 den = vq0 + vq1 * sv;
-    const V2 tp = tv + num / den;
+    // Less the pixel locking K·g(w0) (pixel_locking.hpp; gain 0: none).
+    const V2 tp = tv + num / den - vk * ((w0 - half) * w0 * (one - w0));
     __builtin_memcpy(t + i, &tp, sizeof tp);
     const V2 x = sv - vs0;
     const V2 y = tp - vt0;
@@ -1299,10 +1262,11 @@ LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSum
                s0,
                t0};
   for (; i < n; ++i) {
-    const double inside = g1[i] + (bias[i] - t[i]) * g0[i];
+    const double w0 = bias[i] - t[i];
+    const double inside = g1[i] + w0 * g0[i];
     const double num = inside - (h * p0 + h * p1 * s[i]);
     const double den = q0 + q1 * s[i];
-    t[i] = t[i] + num / den;
+    t[i] = t[i] + num / den - gain * PixelLocking::shape(w0);
     const double x = s[i] - s0;
     const double y = t[i] - t0;
     out.s += x;

@@ -235,11 +235,6 @@ class EdgePass {
                                     const std::array<int, 4>& lo,
                                     const std::array<int, 4>& hi) const noexcept;
 
-  // The pixel locking K·g(w) of the windows centred on `window` at s = s0 + step·j, j < n, into
-  // out[j] (floats: it is a few thousandths of a pixel).
-  void locking_terms(const EdgeLine& window, double s0, int step, std::size_t n, double gain,
-                     float* out) const noexcept;
-
 #if defined(__SSE2__)
   // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,
   // then twice the gate max(k·1.4826·MAD, tolerance) and a refit, stopping when nothing changes.
@@ -283,8 +278,9 @@ class EdgePass {
 
   // The positions of an inner edge with a whole-pixel window (g0, g1, bias), two at a time, and
   // the sums of the fit's first least-squares pass relative to the first point.
+  // `gain`: K(σ) of the pixel locking to take off (0: none).
   LineSums packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
-                            const LevelSums::Line& f) noexcept;
+                            const LevelSums::Line& f, double gain) noexcept;
 
   // area_edge_position() for every point of an edge (sums, outside, half), with the fallback
   // levels where the local ones are too close.
