@@ -96,6 +96,12 @@ std::vector<Scene> scenes() {
     out.push_back({"dark on bright", s});
   }
   {
+    // A dim frame: features 20 grey above the substrate, a tenth of their noise-free contrast.
+    auto s = base;
+    s.pattern.feature_grey = s.pattern.background_grey + 20.0;
+    out.push_back({"contrast 20 grey", s});
+  }
+  {
     auto s = base;
     s.camera.width_px = 640;
     s.camera.height_px = 480;

@@ -2,6 +2,7 @@
 // kiloservo detect IMAGE... [--method paper|edge-fit] [--format csv|json] [--overlay OUT.png]
 //                           [--repeat N]
 #include <algorithm>
+#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -75,11 +76,24 @@ int run_detect(const DetectOptions& o) {
                    "short, or too close to the image border or a neighbour for the edge "
                    "windows): not reported\n";
     }
+    const detect::OtsuResult& otsu = workspace.otsu();
+    if (status == detect::DetectStatus::ok && !detect::enough_contrast(otsu, config)) {
+      char line[200];
+      std::snprintf(
+          line, sizeof line,
+          "no features: Otsu's two grey classes are %.1f grey apart, %.2f times their spread "
+          "(features need %.1f grey and %.2f times)",
+          otsu.mean_above - otsu.mean_below, otsu.separation(), config.min_contrast_grey,
+          config.min_separation);
+      std::cerr << "kiloservo detect: " << o.images[i] << ": " << line << '\n';
+    }
     results.push_back({o.images[i],
                        status,
                        workspace.threshold(),
                        workspace.polarity_used(),
-                       {workspace.features().begin(), workspace.features().end()}});
+                       {workspace.features().begin(), workspace.features().end()},
+                       otsu.mean_above - otsu.mean_below,
+                       otsu.separation()});
     if (!o.overlay.empty()) {
       const Image overlay =
           detect::draw_overlay(images[i].view(), workspace.threshold(), workspace.polarity_used(),

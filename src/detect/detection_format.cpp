@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "kiloservo/detect/detection_format.hpp"
 
+#include <cmath>
+
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -52,6 +54,11 @@ std::string detections_csv(std::span<const ImageDetections> images) {
   return out;
 }
 
+// JSON has no NaN or infinity: null.
+nlohmann::ordered_json finite_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json();
+}
+
 std::string detections_json(std::span<const ImageDetections> images, Method method) {
   nlohmann::ordered_json root;
   root["method"] = to_string(method);
@@ -62,6 +69,8 @@ std::string detections_json(std::span<const ImageDetections> images, Method meth
     entry["status"] = to_string(image.status);
     entry["threshold"] = image.threshold;
     entry["polarity"] = to_string(image.polarity);
+    entry["contrast_grey"] = image.contrast_grey;
+    entry["separation"] = finite_or_null(image.separation);
     entry["features"] = nlohmann::ordered_json::array();
     for (std::size_t i = 0; i < image.features.size(); ++i) {
       const Feature& f = image.features[i];
@@ -76,6 +85,7 @@ std::string detections_json(std::span<const ImageDetections> images, Method meth
       j["width_px"] = f.width_px;
       j["height_px"] = f.height_px;
       j["orientation_deg"] = f.orientation_deg;
+      j["blur_px"] = finite_or_null(f.blur_px);
       j["edge_points"] = f.point_count;
       entry["features"].push_back(std::move(j));
     }

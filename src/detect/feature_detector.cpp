@@ -39,6 +39,7 @@ Error validate(const DetectorConfig& c) {
   check("histogram_row_step", c.histogram_row_step, 1, 16);
   check("histogram_column_step", c.histogram_column_step, 1, 16);
   check("min_contrast_grey", c.min_contrast_grey, 0, 255);
+  check("min_separation", c.min_separation, 0, 1e6);
   check("min_area_px", c.min_area_px, 1, 1e9);
   check("min_size_px", c.min_size_px, 1, 1e6);
   check("min_fill", c.min_fill, 0, 1);
@@ -50,6 +51,11 @@ Error validate(const DetectorConfig& c) {
   check("max_features", c.max_features, 1, 1 << 20);
   check("max_edge_points", c.max_edge_points, 0, 1 << 26);
   return errors;
+}
+
+bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexcept {
+  return otsu.mean_above - otsu.mean_below >= config.min_contrast_grey &&
+         otsu.separation() >= config.min_separation;
 }
 
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
@@ -288,7 +294,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
   } else {
     ws.otsu_ = levels->otsu_;
   }
-  if (ws.otsu_.mean_above - ws.otsu_.mean_below < config.min_contrast_grey) return DetectStatus::ok;
+  if (!enough_contrast(ws.otsu_, config)) return DetectStatus::ok;
 
   DetectStatus status = DetectStatus::ok;
   Polarity polarity = config.polarity == Polarity::dark ? Polarity::dark : Polarity::bright;
@@ -353,6 +359,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
       double sum_sq = 0.0;
       for (const EdgeLine& line : fit.lines) sum_sq += line.rms_px * line.rms_px;
       feature.quality_px = std::sqrt(0.25 * sum_sq);
+      feature.blur_px = fit.blur.sigma_px;
       for (int e = 0; e < 4; ++e) {
         const auto ue = static_cast<std::size_t>(e);
         const bool along_x = kEdges[ue].along_x;

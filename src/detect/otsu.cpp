@@ -2,6 +2,7 @@
 #include "kiloservo/detect/otsu.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace kiloservo::detect {
 
@@ -31,10 +32,12 @@ void compute_histogram(ConstGrayView image, int row_step, int column_step,
 OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
   std::uint64_t total = 0;
   std::uint64_t total_sum = 0;
+  std::uint64_t total_squares = 0;
   int lowest = -1;
   for (std::size_t g = 0; g < 256; ++g) {
     total += histogram[g];
     total_sum += static_cast<std::uint64_t>(g) * histogram[g];
+    total_squares += static_cast<std::uint64_t>(g * g) * histogram[g];
     if (lowest < 0 && histogram[g] != 0) lowest = static_cast<int>(g);
   }
   OtsuResult result;
@@ -73,6 +76,14 @@ OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
   result.mean_above = result.count_above == 0 ? result.mean_below
                                               : static_cast<double>(total_sum - best_s0) /
                                                     static_cast<double>(result.count_above);
+  // Pooled within-class variance: Σg² less each class's (Σg)²/n, over all the samples.
+  const auto square_over = [](std::uint64_t sum, std::uint64_t n) {
+    return n == 0 ? 0.0
+                  : static_cast<double>(sum) * static_cast<double>(sum) / static_cast<double>(n);
+  };
+  const double within = static_cast<double>(total_squares) - square_over(best_s0, best_n0) -
+                        square_over(total_sum - best_s0, result.count_above);
+  result.within_sd = std::sqrt(std::max(within, 0.0) / static_cast<double>(total));
   return result;
 }
 

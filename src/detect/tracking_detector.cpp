@@ -136,9 +136,11 @@ struct TrackingAccess {
     }
   }
 
-  static Feature feature_of(const EdgeLine* lines) noexcept {
+  static Feature feature_of(const Track& track) noexcept {
+    const EdgeLine* lines = track.lines;
     const auto c = corners_of(lines);
     Feature f;
+    f.blur_px = track.blur_px;
     f.centre_px = 0.25 * (c[0] + c[1] + c[2] + c[3]);
     f.width_px = 0.5 * (pass::length(c[1] - c[0]) + pass::length(c[3] - c[2]));
     f.height_px = 0.5 * (pass::length(c[2] - c[0]) + pass::length(c[3] - c[1]));
@@ -268,10 +270,10 @@ struct TrackingAccess {
       return dot(d, d) > limit * limit;
     };
     if (!refit(image, config, ws, t, 1)) return FallbackReason::fit_failed;
-    f = feature_of(t.lines);
+    f = feature_of(t);
     if (off_by_more(f, config.recentre_px)) {
       if (!refit(image, config, ws, t, 1)) return FallbackReason::fit_failed;
-      f = feature_of(t.lines);
+      f = feature_of(t);
     }
     if (off_by_more(f, config.max_shift_error_px)) return FallbackReason::shift_error;
     if (std::abs(f.width_px - like.width_px) > config.max_size_change_px ||
@@ -345,7 +347,7 @@ struct TrackingAccess {
       Track t;
       std::copy(lines[i].begin(), lines[i].end(), t.lines);
       move(t.lines, offset);
-      return join(t, feature_of(t.lines), ws, count);
+      return join(t, feature_of(t), ws, count);
     }
     return missing;
   }
@@ -381,7 +383,7 @@ struct TrackingAccess {
           ws.empty_sites_[ws.empty_count_++] = f.centre_px;
         continue;
       }
-      const Feature fitted = feature_of(track.lines);
+      const Feature fitted = feature_of(track);
       track.centre_px = fitted.centre_px;
       track.width_px = fitted.width_px;
       track.height_px = fitted.height_px;

@@ -55,6 +55,37 @@ TEST_F(DetectCommand, SaysWhenBlobsCouldNotBeFitted) {
       << r.err;
 }
 
+// Too little contrast for features: an empty list, exit 0, and a line that says why, with the
+// frame's figures and the gate's.
+TEST_F(DetectCommand, SaysWhenTheContrastIsTooLowForFeatures) {
+  const std::string config = (dir_ / "dim.toml").string();
+  std::ofstream(config) << "[pattern]\nfeature_grey = 46.0\n";  // 6 grey over the substrate
+  const std::string image = (dir_ / "dim.png").string();
+  ASSERT_EQ(run("render --config " + config + " --out " + image).status, 0);
+  const CommandResult r = run("detect " + image);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out, "image,index,x,y,width,height,quality\n");
+  EXPECT_NE(r.err.find("dim.png: no features: Otsu's two grey classes are "), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("(features need 4.0 grey and 4.00 times)"), std::string::npos) << r.err;
+}
+
+// The JSON gives each feature's measured blur, a figure of focus: the default scene's σ 0.8 px.
+TEST_F(DetectCommand, JsonGivesEachFeaturesBlur) {
+  const std::string image = (dir_ / "frame.png").string();
+  ASSERT_EQ(run("render --out " + image).status, 0);
+  const CommandResult r = run("detect " + image + " --format json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::size_t found = 0;
+  for (std::size_t at = r.out.find("\"blur_px\": "); at != std::string::npos;
+       at = r.out.find("\"blur_px\": ", at + 1)) {
+    const double blur = std::stod(r.out.substr(at + 11, 12));
+    EXPECT_NEAR(blur, 0.8, 0.08);
+    ++found;
+  }
+  EXPECT_EQ(found, 16u);
+}
+
 TEST_F(DetectCommand, RejectsANonImageFileWithOneLineAndExitTwo) {
   const fs::path bogus = dir_ / "notes.png";
   std::ofstream(bogus) << "not an image\n";

@@ -14,8 +14,10 @@ std::vector<ImageDetections> sample() {
   f.box = {1, 2, 30, 10};
   f.quality_px = 0.0123;
   f.width_px = 29.5;
-  return {{"a.png", DetectStatus::ok, 120, Polarity::bright, {f, f}},
-          {"b,c.png", DetectStatus::ok, 90, Polarity::dark, {f}}};
+  Feature g = f;
+  g.blur_px = 0.75;
+  return {{"a.png", DetectStatus::ok, 120, Polarity::bright, {f, g}, 150.5, 9.5},
+          {"b,c.png", DetectStatus::ok, 90, Polarity::dark, {f}, 3.0, 2.5}};
 }
 
 TEST(DetectionFormat, CsvHasDesignsHeaderAndOneLinePerFeature) {
@@ -39,6 +41,10 @@ TEST(DetectionFormat, JsonHoldsEveryFieldAndParses) {
   EXPECT_DOUBLE_EQ(f["x"].get<double>(), 12.5);
   EXPECT_EQ(f["box"]["y"], 2);
   EXPECT_DOUBLE_EQ(f["width_px"].get<double>(), 29.5);
+  EXPECT_DOUBLE_EQ(f["blur_px"].get<double>(), 0.75);
+  EXPECT_TRUE(j["images"][0]["features"][0]["blur_px"].is_null());  // not measured: NaN
+  EXPECT_DOUBLE_EQ(j["images"][0]["contrast_grey"].get<double>(), 150.5);
+  EXPECT_DOUBLE_EQ(j["images"][1]["separation"].get<double>(), 2.5);
 }
 
 }  // namespace

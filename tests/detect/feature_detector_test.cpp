@@ -406,6 +406,41 @@ TEST(FeatureDetector, GivesAnEmptyListForUniformNoiseOnlyAndSaturatedImages) {
     p = static_cast<std::uint8_t>(std::clamp(100.0 + 3.0 * normal(rng), 0.0, 255.0));
   EXPECT_EQ(detect(noise.view(), config, ws), DetectStatus::ok);
   EXPECT_TRUE(ws.features().empty());
+  // A smooth ramp and a vignetted blank frame, noisy: Otsu splits them, nothing is a feature.
+  Image ramp(64, 48), shaded(64, 48);
+  for (int y = 0; y < 48; ++y) {
+    for (int x = 0; x < 64; ++x) {
+      const double r2 =
+          ((x - 31.5) * (x - 31.5) + (y - 23.5) * (y - 23.5)) / (31.5 * 31.5 + 23.5 * 23.5);
+      ramp.view()(x, y) =
+          static_cast<std::uint8_t>(std::clamp(40.0 + 2.5 * x + 2.0 * normal(rng), 0.0, 255.0));
+      shaded.view()(x, y) = static_cast<std::uint8_t>(
+          std::clamp(200.0 * (1.0 - 0.3 * r2) + 2.0 * normal(rng), 0.0, 255.0));
+    }
+  }
+  EXPECT_EQ(detect(ramp.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+  EXPECT_EQ(detect(shaded.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+}
+
+// A dim frame, the features 20 grey above the substrate at noise σ 2 (the default scene's 160 and
+// 2): the features of the default contrast at the same stage positions are found, to about the
+// default's error scaled by the contrast (a gate on the class means 20 grey apart found none).
+TEST(FeatureDetector, FindsEveryFeatureOfADimFrame) {
+  const auto stage = [](int k) { return Vec2{37.0 * k, 19.0 * k}; };
+  sim::SceneConfig scene;
+  std::vector<std::size_t> expected;
+  (void)detection_errors(scene, 6, stage, nullptr, &expected);
+  for (double contrast : {20.0, -20.0}) {
+    scene.pattern.feature_grey = scene.pattern.background_grey + contrast;
+    std::vector<std::size_t> counts;
+    const std::vector<double> errors = detection_errors(scene, 6, stage, nullptr, &counts);
+    EXPECT_EQ(counts, expected) << "contrast " << contrast;
+    ASSERT_FALSE(errors.empty());
+    EXPECT_LT(rms(errors), 0.1) << "contrast " << contrast;
+    EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.3) << "contrast " << contrast;
+  }
 }
 
 TEST(FeatureDetector, StillFindsFeaturesWhoseGreyIsClippedAt255) {

@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include "kiloservo/core/random.hpp"
@@ -124,5 +126,38 @@ TEST(Otsu, HistogramCountsEveryStepthPixelOfEveryStepthRowOfAStridedView) {
   EXPECT_EQ(total, 8u);
 }
 
+// The separation of the class means in their pooled spread tells a pattern from a unimodal
+// sample: Gaussian noise gives 2.65 at any σ, a uniform ramp 2√3, two pure levels infinity.
+TEST(Otsu, SeparatesTwoLevelsFromNoiseAndFromARamp) {
+  Xoshiro256pp rng(3);
+  NormalSampler normal;
+  for (double sigma : {2.0, 10.0}) {
+    Histogram h{};
+    for (int k = 0; k < 200000; ++k) {
+      const double g = std::clamp(std::round(120.0 + sigma * normal(rng)), 0.0, 255.0);
+      ++h[static_cast<std::size_t>(g)];
+    }
+    EXPECT_NEAR(otsu_threshold(h).separation(), 2.65, 0.1) << "noise " << sigma;
+  }
+  Histogram ramp{};
+  for (std::size_t g = 20; g < 220; ++g) ramp[g] = 50;
+  EXPECT_NEAR(otsu_threshold(ramp).separation(), 2.0 * std::sqrt(3.0), 0.02);
+  Histogram two{};
+  two[40] = 600;
+  two[200] = 400;
+  EXPECT_TRUE(std::isinf(otsu_threshold(two).separation()));
+  Histogram one{};
+  one[77] = 1000;
+  EXPECT_EQ(otsu_threshold(one).separation(), 0.0);
+  // A pattern: 40 and 200 with noise σ 2 on both, a fifth of the samples blurred between them.
+  Histogram pattern{};
+  for (int k = 0; k < 100000; ++k) {
+    const double u = static_cast<double>(k % 10);
+    const double level = u < 4 ? 40.0 : u < 8 ? 200.0 : 40.0 + 16.0 * static_cast<double>(k % 11);
+    ++pattern[static_cast<std::size_t>(
+        std::clamp(std::round(level + 2.0 * normal(rng)), 0.0, 255.0))];
+  }
+  EXPECT_GT(otsu_threshold(pattern).separation(), 4.0);
+}
 }  // namespace
 }  // namespace kiloservo::detect

@@ -20,6 +20,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -44,7 +45,13 @@ struct DetectorConfig {
   // far fewer pixels than a frame holds (a 619 x 75 frame: ~5,800 of its 46,000).
   int histogram_row_step = 4;
   int histogram_column_step = 2;
-  double min_contrast_grey = 20;  // Otsu's two class means closer than this: no features
+  // A frame has features only if Otsu's two class means are at least min_contrast_grey apart
+  // and at least min_separation of their pooled standard deviation (OtsuResult::separation()):
+  // noise alone gives 2.65 at any σ, a smooth gradient at most 3.46; the default scene gives
+  // 10.3, features 10 grey above the substrate at noise σ 2 about 4.4. The floor in grey
+  // levels is for nearly noise-free frames, where 8-bit steps are all there is.
+  double min_contrast_grey = 4;
+  double min_separation = 4;
   // Gates on the thresholded blobs (features touching the border are always rejected).
   int min_area_px = 16;
   int min_size_px = 4;    // box width and height
@@ -63,13 +70,19 @@ struct DetectorConfig {
 // Every violation, one line each: "detect: edge_window_px = 0: must be in [1, 8]".
 Error validate(const DetectorConfig& config);
 
+// Whether a frame of this Otsu split may hold features (min_contrast_grey, min_separation).
+bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexcept;
+
 struct Feature {
-  Vec2 centre_px;                 // DESIGN.md pixel convention
-  Box box;                        // the thresholded blob's pixel-accurate bounding box
-  double width_px = 0.0;          // edge_fit: distance between the left and right edge lines
-  double height_px = 0.0;         // edge_fit: distance between the top and bottom edge lines
-  double orientation_deg = 0.0;   // edge_fit: angle of the feature's x axis, atan2(dy, dx)
-  double quality_px = 0.0;        // edge_fit: RMS residual of the edge points (px); paper: 0
+  Vec2 centre_px;                // DESIGN.md pixel convention
+  Box box;                       // the thresholded blob's pixel-accurate bounding box
+  double width_px = 0.0;         // edge_fit: distance between the left and right edge lines
+  double height_px = 0.0;        // edge_fit: distance between the top and bottom edge lines
+  double orientation_deg = 0.0;  // edge_fit: angle of the feature's x axis, atan2(dy, dx)
+  double quality_px = 0.0;       // edge_fit: RMS residual of the edge points (px); paper: 0
+  // edge_fit: the blur σ of its edges (px, pixel_locking.hpp), measured on those clear of
+  // neighbours and of the image border, a figure of focus; NaN where none is (and paper).
+  double blur_px = std::numeric_limits<double>::quiet_NaN();
   std::uint32_t first_point = 0;  // its edge points in DetectorWorkspace::edge_points()
   std::uint32_t point_count = 0;
 };
@@ -100,6 +113,8 @@ class DetectorWorkspace {
     return {lines_.data(), feature_count_};
   }
   [[nodiscard]] int threshold() const noexcept { return otsu_.threshold; }
+  // The last frame's Otsu split: class means and their separation (enough_contrast()).
+  [[nodiscard]] const OtsuResult& otsu() const noexcept { return otsu_; }
   [[nodiscard]] Polarity polarity_used() const noexcept { return polarity_used_; }
   [[nodiscard]] const LabellingWorkspace& labelling() const noexcept { return labelling_; }
   // Counters of the last frame.
