@@ -157,6 +157,7 @@ LabellingWorkspace::LabellingWorkspace(int max_width, int max_height, int max_bl
   label_.resize(max_runs);
   bits_.resize(2 * (static_cast<std::size_t>(std::max(max_width, 0)) / 64 + 1));
   blobs_.resize(static_cast<std::size_t>(std::max(max_blobs, 0)));
+  sides_.resize(blobs_.size());
 }
 
 LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
@@ -221,6 +222,8 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   // Roots come before their members (a run's parent has a smaller index), so one pass in order
   // points every run at its root, numbers the blobs and accumulates them.
   std::int32_t* label = ws.label_.data();
+  const int last_row = image.height() - 1;
+  const int last_column = image.width() - 1;
   for (std::size_t i = 0; i < count; ++i) {
     const std::int32_t up = parent[i];
     const auto& run = runs[i];
@@ -231,25 +234,38 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
         continue;
       }
       label[i] = static_cast<std::int32_t>(ws.blob_count_);
+      ws.sides_[ws.blob_count_] = {-2, 0, -2, 0};
       // While accumulating, box.width/height hold the exclusive right/bottom bounds.
-      ws.blobs_[ws.blob_count_++] = {{run.x0, run.y, run.x1 + 1, run.y + 1}, 0, false};
+      ws.blobs_[ws.blob_count_++] = {{run.x0, run.y, run.x1 + 1, run.y + 1}, 0, 0, false};
     } else {
       const std::int32_t root = parent[up];  // up's parent is its root already
       parent[i] = root;
       label[i] = label[root];
       if (label[i] < 0) continue;
     }
-    Blob& blob = ws.blobs_[static_cast<std::size_t>(label[i])];
+    const auto b = static_cast<std::size_t>(label[i]);
+    Blob& blob = ws.blobs_[b];
     blob.box.x = std::min(blob.box.x, run.x0);
     blob.box.width = std::max(blob.box.width, run.x1 + 1);
     blob.box.height = run.y + 1;  // runs come row by row
     blob.area_px += run.x1 - run.x0 + 1;
+    // Along the first and last rows a run is a line of border pixels; along the first and last
+    // columns, the rows in a row are (a blob has one run at each column per row).
+    if (run.y == 0 || run.y == last_row) {
+      blob.border_px = std::max(blob.border_px, run.x1 - run.x0 + 1);
+    }
+    LabellingWorkspace::Sides& sides = ws.sides_[b];
+    const auto extend = [&blob, &run](int& row, int& px) {
+      px = row == run.y - 1 ? px + 1 : 1;
+      row = run.y;
+      blob.border_px = std::max(blob.border_px, px);
+    };
+    if (run.x0 == 0) extend(sides.left_row, sides.left_px);
+    if (run.x1 == last_column) extend(sides.right_row, sides.right_px);
   }
-  // A blob touches the border where its box does (the box's bounds are its pixels').
   for (std::size_t b = 0; b < ws.blob_count_; ++b) {
     Box& box = ws.blobs_[b].box;
-    ws.blobs_[b].touches_border =
-        box.x == 0 || box.y == 0 || box.width == image.width() || box.height == image.height();
+    ws.blobs_[b].touches_border = ws.blobs_[b].border_px >= 2;
     box.width -= box.x;
     box.height -= box.y;
   }

@@ -425,18 +425,40 @@ TEST(FeatureDetector, GivesAnEmptyListForUniformNoiseOnlyAndSaturatedImages) {
 }
 
 // A dim frame, the features 20 grey above the substrate at noise σ 2 (the default scene's 160 and
-// 2): the features of the default contrast at the same stage positions are found, to about the
-// default's error scaled by the contrast (a gate on the class means 20 grey apart found none).
+// 2): every feature 1 px or more inside the image is found, to about the default's error scaled
+// by the contrast (a gate on the class means 20 grey apart found none). Frame 15 has its lower
+// row 1.1 px above the image's last row, where noise puts a pixel of that row over the
+// threshold, joined to a feature (labelling.hpp: 3 of 7 were lost).
 TEST(FeatureDetector, FindsEveryFeatureOfADimFrame) {
-  const auto stage = [](int k) { return Vec2{37.0 * k, 19.0 * k}; };
-  sim::SceneConfig scene;
-  std::vector<std::size_t> expected;
-  (void)detection_errors(scene, 6, stage, nullptr, &expected);
   for (double contrast : {20.0, -20.0}) {
+    sim::SceneConfig scene;
     scene.pattern.feature_grey = scene.pattern.background_grey + contrast;
-    std::vector<std::size_t> counts;
-    const std::vector<double> errors = detection_errors(scene, 6, stage, nullptr, &counts);
-    EXPECT_EQ(counts, expected) << "contrast " << contrast;
+    auto simulator = sim::CameraSimulator::create(scene);
+    ASSERT_TRUE(simulator);
+    Image image(simulator->width(), simulator->height());
+    const DetectorConfig config;
+    DetectorWorkspace ws(config, image.width(), image.height());
+    const double half_w = 0.5 * scene.pattern.feature_width_um / scene.camera.um_per_px_x;
+    const double half_h = 0.5 * scene.pattern.feature_height_um / scene.camera.um_per_px_y;
+    std::vector<double> errors;
+    for (int k = 0; k < 16; ++k) {
+      const Vec2 stage = k == 15 ? Vec2{235.78, 100.33} : Vec2{37.0 * k, 19.0 * k};
+      ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
+                sim::RenderStatus::ok);
+      ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+      for (const auto& t : simulator->truth()) {
+        double best = 1e9;
+        for (const auto& f : ws.features()) best = std::min(best, norm(f.centre_px - t.centre_px));
+        const Vec2 c = t.centre_px;
+        const bool inside = c.x - half_w >= 0.5 && c.x + half_w <= image.width() - 1.5 &&
+                            c.y - half_h >= 0.5 && c.y + half_h <= image.height() - 1.5;
+        if (inside) {
+          EXPECT_LT(best, 1.0) << "contrast " << contrast << ", frame " << k;
+        }
+        if (best < 1.0) errors.push_back(best);
+      }
+      EXPECT_LE(ws.features().size(), simulator->truth().size());
+    }
     ASSERT_FALSE(errors.empty());
     EXPECT_LT(rms(errors), 0.1) << "contrast " << contrast;
     EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.3) << "contrast " << contrast;

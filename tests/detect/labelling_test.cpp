@@ -33,6 +33,7 @@ TEST(Labelling, FindsEachBlobsBoxAreaAndBorderContact) {
   ASSERT_EQ(label_blobs(image.view(), 100, Polarity::bright, ws), LabelStatus::ok);
   const auto blobs = ws.blobs();
   ASSERT_EQ(blobs.size(), 3u);
+  EXPECT_EQ(blobs[0].border_px, 2);
   EXPECT_TRUE(blobs[0].touches_border);
   EXPECT_EQ(blobs[1].box.x, 6);
   EXPECT_EQ(blobs[1].box.y, 1);
@@ -41,6 +42,26 @@ TEST(Labelling, FindsEachBlobsBoxAreaAndBorderContact) {
   EXPECT_EQ(blobs[1].area_px, 8);  // a ring: the hole is not part of it
   EXPECT_FALSE(blobs[1].touches_border);
   EXPECT_EQ(blobs[2].area_px, 4);
+}
+
+// A blob with one pixel on the border (noise joined to a feature just inside) is complete; two
+// side by side along a border, in a row or in a column, make it incomplete.
+TEST(Labelling, OnePixelOnTheBorderDoesNotMakeABlobIncomplete) {
+  const Image image = from_rows({
+      "..#.......",
+      ".###...##.",
+      ".###...###",
+      "...#...###",
+      "...#...#..",
+  });
+  LabellingWorkspace ws(10, 5, 16);
+  ASSERT_EQ(label_blobs(image.view(), 100, Polarity::bright, ws), LabelStatus::ok);
+  const auto blobs = ws.blobs();
+  ASSERT_EQ(blobs.size(), 2u);
+  EXPECT_EQ(blobs[0].border_px, 1);  // (2, 0) and (3, 4): single pixels on two borders
+  EXPECT_FALSE(blobs[0].touches_border);
+  EXPECT_EQ(blobs[1].border_px, 2);  // (9, 2) and (9, 3)
+  EXPECT_TRUE(blobs[1].touches_border);
 }
 
 TEST(Labelling, JoinsDiagonalNeighboursAndUShapes) {
@@ -91,15 +112,19 @@ TEST(Labelling, RefusesAnImageLargerThanItsWorkspace) {
 std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool bright) {
   const int w = image.width(), h = image.height();
   const auto fg = [&](int x, int y) { return bright == (image(x, y) > threshold); };
-  std::vector<char> seen(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0);
+  const auto at = [w](int x, int y) {
+    return static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
+  };
+  std::vector<int> seen(at(0, h), 0);  // blob id + 1
   std::vector<Blob> blobs;
   std::vector<std::pair<int, int>> stack;
   for (int y0 = 0; y0 < h; ++y0) {
     for (int x0 = 0; x0 < w; ++x0) {
-      if (!fg(x0, y0) || seen[static_cast<std::size_t>(y0) * w + x0]) continue;
+      if (!fg(x0, y0) || seen[at(x0, y0)]) continue;
       int x_lo = x0, x_hi = x0, y_hi = y0, area = 0;
+      const int id = static_cast<int>(blobs.size()) + 1;
       stack.assign(1, {x0, y0});
-      seen[static_cast<std::size_t>(y0) * w + x0] = 1;
+      seen[at(x0, y0)] = id;
       while (!stack.empty()) {
         const auto [x, y] = stack.back();
         stack.pop_back();
@@ -111,9 +136,9 @@ std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool brig
           for (int dx = -1; dx <= 1; ++dx) {
             const int nx = x + dx, ny = y + dy;
             if (nx < 0 || ny < 0 || nx >= w || ny >= h || !fg(nx, ny)) continue;
-            char& s = seen[static_cast<std::size_t>(ny) * w + nx];
+            int& s = seen[at(nx, ny)];
             if (s == 0) {
-              s = 1;
+              s = id;
               stack.push_back({nx, ny});
             }
           }
@@ -122,7 +147,18 @@ std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool brig
       Blob b;
       b.box = {x_lo, y0, x_hi - x_lo + 1, y_hi - y0 + 1};
       b.area_px = area;
-      b.touches_border = x_lo == 0 || y0 == 0 || x_hi == w - 1 || y_hi == h - 1;
+      // The longest line of its pixels along each border, pixel by pixel.
+      const auto line = [&](int x, int y, int dx, int dy, int n) {
+        int longest = 0, now = 0;
+        for (int k = 0; k < n; ++k, x += dx, y += dy) {
+          now = seen[at(x, y)] == id ? now + 1 : 0;
+          longest = std::max(longest, now);
+        }
+        return longest;
+      };
+      b.border_px = std::max(std::max(line(0, 0, 1, 0, w), line(0, h - 1, 1, 0, w)),
+                             std::max(line(0, 0, 0, 1, h), line(w - 1, 0, 0, 1, h)));
+      b.touches_border = b.border_px >= 2;
       blobs.push_back(b);
     }
   }
@@ -161,6 +197,7 @@ TEST(Labelling, MatchesAFloodFillOnRandomImagesOfEveryWidthClass) {
           EXPECT_EQ(blobs[i].box.width, expected[i].box.width) << where;
           EXPECT_EQ(blobs[i].box.height, expected[i].box.height) << where;
           EXPECT_EQ(blobs[i].area_px, expected[i].area_px) << where;
+          EXPECT_EQ(blobs[i].border_px, expected[i].border_px) << where;
           EXPECT_EQ(blobs[i].touches_border, expected[i].touches_border) << where;
         }
       }

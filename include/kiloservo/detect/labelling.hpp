@@ -2,6 +2,12 @@
 // Run-based connected-component labelling of a thresholded image: each blob's bounding box,
 // area and whether it touches the image border.
 //
+// A blob touches the border where 2 or more of its pixels lie next to each other along it. A
+// feature cut by the border reaches it with its whole side; one just inside it may have a pixel
+// of noise there, joined to it, at a low contrast (detect_accuracy's "contrast 20 grey" lost 0.6 %
+// of the features that way when any border pixel made a blob incomplete), and two such pixels
+// side by side are rarer by that probability again.
+//
 // The foreground pixels of each row form runs; a run joins every run of the row above that it
 // touches (8-connectivity, as OpenCV's findContours), through a union-find over the runs. This
 // gives the same components and boxes as contour following, in one pass over the pixels and
@@ -41,7 +47,8 @@ struct Box {
 struct Blob {
   Box box;
   int area_px = 0;
-  bool touches_border = false;  // a pixel in the first or last row or column: incomplete
+  int border_px = 0;            // its longest line of adjacent pixels along one image border
+  bool touches_border = false;  // border_px >= 2: incomplete
 };
 
 enum class LabelStatus {
@@ -78,6 +85,12 @@ class LabellingWorkspace {
   std::vector<std::int32_t> label_;   // each run's blob index (-1: dropped)
   std::vector<std::uint64_t> bits_;   // two rows' foreground masks (this one and the one above)
   std::vector<Blob> blobs_;
+  // Per blob while labelling: the last row with a pixel in the first and in the last column, and
+  // the lengths of those lines so far.
+  struct Sides {
+    int left_row, left_px, right_row, right_px;
+  };
+  std::vector<Sides> sides_;
   std::size_t blob_count_ = 0;
   std::size_t dropped_ = 0;
 };
