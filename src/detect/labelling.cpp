@@ -251,17 +251,19 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
     blob.area_px += run.x1 - run.x0 + 1;
     // Along the first and last rows a run is a line of border pixels; along the first and last
     // columns, the rows in a row are (a blob has one run at each column per row).
-    if (run.y == 0 || run.y == last_row) {
+    if (run.y == 0 || run.y == last_row) [[unlikely]] {
       blob.border_px = std::max(blob.border_px, run.x1 - run.x0 + 1);
     }
-    LabellingWorkspace::Sides& sides = ws.sides_[b];
-    const auto extend = [&blob, &run](int& row, int& px) {
-      px = row == run.y - 1 ? px + 1 : 1;
-      row = run.y;
-      blob.border_px = std::max(blob.border_px, px);
-    };
-    if (run.x0 == 0) extend(sides.left_row, sides.left_px);
-    if (run.x1 == last_column) extend(sides.right_row, sides.right_px);
+    if (run.x0 == 0 || run.x1 == last_column) [[unlikely]] {
+      LabellingWorkspace::Sides& sides = ws.sides_[b];
+      const auto extend = [&blob, &run](int& row, int& px) {
+        px = row == run.y - 1 ? px + 1 : 1;
+        row = run.y;
+        blob.border_px = std::max(blob.border_px, px);
+      };
+      if (run.x0 == 0) extend(sides.left_row, sides.left_px);
+      if (run.x1 == last_column) extend(sides.right_row, sides.right_px);
+    }
   }
   for (std::size_t b = 0; b < ws.blob_count_; ++b) {
     Box& box = ws.blobs_[b].box;
