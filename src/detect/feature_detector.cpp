@@ -47,6 +47,7 @@ Error validate(const DetectorConfig& c) {
   check("expected_width_px", c.expected_width_px, 0, 1e6);
   check("expected_height_px", c.expected_height_px, 0, 1e6);
   check("edge_window_px", c.edge_window_px, 1, 8);
+  check("border_size_tolerance", c.border_size_tolerance, 0, 10);
   check("corner_margin_px", c.corner_margin_px, 0, 32);
   check("max_features", c.max_features, 1, 1 << 20);
   check("max_edge_points", c.max_edge_points, 0, 1 << 26);
@@ -64,7 +65,8 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
       lines_(features_.size()),
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
-      sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))) {
+      sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))),
+      fitted_(2 * features_.size()) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
   for (auto* v : {&s_, &t_, &sums_, &outside_, &substrate_}) v->resize(4 * n);
   scratch_.resize(n);
@@ -98,6 +100,16 @@ using pass::profile;
 // µs. At 0.3 px the vignetting RMS grows by 4e-4 px.
 constexpr double kRecentrePx = 0.2;
 
+// px from a box to the farthest level pixel of a coarse line's window.
+int border_reach(const DetectorConfig& config) noexcept {
+  return static_cast<int>(std::ceil(config.edge_window_px)) + 4;
+}
+
+bool near_border(const Box& box, int reach, ConstGrayView image) noexcept {
+  return box.x < reach || box.y < reach || box.x + box.width + reach > image.width() ||
+         box.y + box.height + reach > image.height();
+}
+
 struct FeatureFit {
   std::array<EdgeLine, 4> lines;
   std::array<int, 4> first{};  // index range of each edge's points in the scratch arrays
@@ -112,7 +124,7 @@ class EdgeFitter {
              bool brighter, const pass::Scratch& scratch, const PixelLocking& locking) noexcept
       : image_(image),
         global_(global),
-        reach_(static_cast<int>(std::ceil(config.edge_window_px)) + 4),
+        reach_(border_reach(config)),
         brighter_(brighter),
         scratch_(scratch),
         pass_(image, config.edge_window_px, config.corner_margin_px, scratch, &locking) {}
@@ -162,10 +174,7 @@ class EdgeFitter {
   // pass starts from the coarse lines and runs again from its own where a corner moved by more
   // than kRecentrePx.
   bool measure(const Box& box, FeatureFit& fit) noexcept {
-    const bool near_border = box.x < reach_ || box.y < reach_ ||
-                             box.x + box.width + reach_ > image_.width() ||
-                             box.y + box.height + reach_ > image_.height();
-    if (near_border) {
+    if (near_border(box, reach_, image_)) {
       // Every third profile, or fewer apart on a small feature (at least 3 points an edge).
       const int sparse = std::clamp(std::min(box.width, box.height) / 8, 1, 3);
       return refine(fit, sparse, false) && refine(fit, 1, true);
@@ -191,7 +200,7 @@ class EdgeFitter {
  private:
   ConstGrayView image_;
   pass::Levels global_;
-  int reach_;  // px from a box to the farthest level pixel of a coarse line's window
+  int reach_;  // border_reach()
   bool brighter_;
   pass::Scratch scratch_;
   pass::EdgePass pass_;
@@ -210,6 +219,59 @@ bool within(int value, int expected, double tolerance) noexcept {
 }  // namespace
 
 struct DetectorAccess {
+  // Drops the features near the image border whose fitted size is not the frame's
+  // (DetectorConfig::border_size_tolerance) or whose corner lies in the outer half of the
+  // border pixels, counting them as incomplete; no size to compare with fewer than 3 features
+  // clear of the border.
+  static void drop_cut(ConstGrayView image, const DetectorConfig& c,
+                       DetectorWorkspace& ws) noexcept {
+    const int reach = border_reach(c);
+    const std::size_t half = ws.fitted_.size() / 2;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < ws.feature_count_; ++i) {
+      const Feature& f = ws.features_[i];
+      if (near_border(f.box, reach, image)) continue;
+      ws.fitted_[n] = f.width_px;
+      ws.fitted_[half + n] = f.height_px;
+      ++n;
+    }
+    const bool compare = n >= 3;
+    const auto median_of = [n](double* v) {
+      std::nth_element(v, v + n / 2, v + n);
+      return v[n / 2];
+    };
+    const double width = compare ? median_of(ws.fitted_.data()) : 0.0;
+    const double height = compare ? median_of(ws.fitted_.data() + half) : 0.0;
+    const auto agrees = [&c, compare](double size, double expected) {
+      return !compare ||
+             std::abs(size - expected) <= std::max(0.5, c.border_size_tolerance * expected);
+    };
+    // A fitted corner in the outer half of the border pixels: the edge's transition lies as much
+    // outside the image as inside, it cannot tell its own from a cut.
+    const auto corners_inside = [&image](const std::array<EdgeLine, 4>& lines) {
+      for (const Vec2& q : pass::corners_of(lines.data())) {
+        if (!(q.x >= 0.0 && q.y >= 0.0 && q.x <= image.width() - 1.0 &&
+              q.y <= image.height() - 1.0)) {
+          return false;
+        }
+      }
+      return true;
+    };
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < ws.feature_count_; ++i) {
+      const Feature& f = ws.features_[i];
+      if (near_border(f.box, reach, image) &&
+          !(agrees(f.width_px, width) && agrees(f.height_px, height) &&
+            corners_inside(ws.lines_[i]))) {
+        ++ws.rejected_incomplete_;
+        continue;
+      }
+      ws.features_[kept] = f;
+      ws.lines_[kept++] = ws.lines_[i];
+    }
+    ws.feature_count_ = kept;
+  }
+
   // detect(), with the levels of `levels` (detect_part()) or the image's own (nullptr).
   static DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
                              const DetectorWorkspace* levels, DetectorWorkspace& ws) noexcept;
@@ -380,6 +442,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
     ws.lines_[ws.feature_count_] = lines;
     ws.features_[ws.feature_count_++] = feature;
   }
+  if (config.method == Method::edge_fit) drop_cut(image, config, ws);
   return status;
 }
 

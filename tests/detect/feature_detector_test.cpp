@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include "allocation_counter.hpp"
@@ -462,6 +463,35 @@ TEST(FeatureDetector, FindsEveryFeatureOfADimFrame) {
     ASSERT_FALSE(errors.empty());
     EXPECT_LT(rms(errors), 0.1) << "contrast " << contrast;
     EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.3) << "contrast " << contrast;
+  }
+}
+
+// A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
+// threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
+// it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by
+// what the border cut (frame 3: 0.4 px); its fitted size and corners tell it now.
+TEST(FeatureDetector, ReportsNoFeatureThatTheBorderCutsInAShadedDimFrame) {
+  sim::SceneConfig scene;
+  scene.pattern.feature_grey = scene.pattern.background_grey + 30.0;
+  scene.optics.vignetting = 0.3;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  const std::pair<std::uint64_t, Vec2> frames[] = {{0, {253.32655545751444, 227.38632088209073}},
+                                                   {3, {235.13957671043178, 90.99381782367824}}};
+  for (const auto& [frame, stage] : frames) {
+    ASSERT_EQ(simulator->render(stage, {}, frame, image.view()), sim::RenderStatus::ok);
+    ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    EXPECT_GE(ws.features().size(), 7u) << "frame " << frame;
+    for (const auto& f : ws.features()) {
+      double best = 1e9;
+      for (const auto& t : simulator->truth())
+        best = std::min(best, norm(f.centre_px - t.centre_px));
+      EXPECT_LT(best, 0.2) << "frame " << frame << ": the feature at " << f.centre_px.x << ", "
+                           << f.centre_px.y;
+    }
   }
 }
 

@@ -61,7 +61,13 @@ struct DetectorConfig {
   int expected_width_px = 0;  // 0: the median of the frame's candidates
   int expected_height_px = 0;
   // edge_fit
-  double edge_window_px = 2.0;    // half width of the area window around an edge
+  double edge_window_px = 2.0;  // half width of the area window around an edge
+  // A feature whose edge windows may reach the image border is complete only if its fitted width
+  // and height are those of the frame's features clear of the border (their median), within
+  // this fraction and at least 0.5 px: a feature that the border cuts may keep off it in the
+  // thresholded image where it is shaded below the threshold, and its fitted edge there is the
+  // threshold's, not its own (features 30 grey over the substrate, 30 % vignetting).
+  double border_size_tolerance = 0.02;
   double corner_margin_px = 3.0;  // edge points this close to a corner are not used
   int max_features = 1024;
   int max_edge_points = 1 << 16;  // recorded for overlays; beyond it, points are not recorded
@@ -138,7 +144,8 @@ class DetectorWorkspace {
   std::size_t feature_count_ = 0;
   std::vector<Vec2> points_;
   std::size_t point_count_ = 0;
-  std::vector<int> sizes_;  // median scratch
+  std::vector<int> sizes_;      // median scratch
+  std::vector<double> fitted_;  // fitted widths and heights of the features clear of the border
   // Per-edge scratch, one entry per point along an edge.
   std::vector<double> s_, t_, sums_, outside_, scratch_;
   std::vector<double> substrate_;
