@@ -56,7 +56,9 @@ TEST(SegmentTrajectory, TakeMorePointsThanOnePolynomialCan) {
     const State s = quintic->at(p.t_s);
     ASSERT_NEAR(s.q, p.q, 1e-9 * std::max(1.0, std::abs(p.q)));
     ASSERT_NEAR(s.v, *p.v, 1e-6);
-    if (p.a) ASSERT_NEAR(s.a, *p.a, 1e-6);
+    if (p.a) {
+      ASSERT_NEAR(s.a, *p.a, 1e-6);
+    }
   }
   EXPECT_LT(quintic->max_acceleration_step(), 1e-6);
 }
@@ -100,17 +102,106 @@ TEST(SegmentTrajectory, CubicAccelerationStepsAtInteriorPoints) {
   EXPECT_GT(traj->max_acceleration_step(), 1.0);
 }
 
-TEST(SegmentTrajectory, NeedsAVelocityAtEveryPoint) {
+TEST(SegmentTrajectory, RefusesAccelerationsForCubicsAndAnUndeterminedQuintic) {
   const std::vector<ViaPoint> points = {{0.0, 0.0, 1.0}, {1.0, 1.5}, {2.0, 2.0, 1.0, 0.5}};
   auto traj = SegmentTrajectory::cubic(points);
   ASSERT_FALSE(traj);
-  ASSERT_EQ(traj.error().messages().size(), 2U);
+  ASSERT_EQ(traj.error().messages().size(), 1U);
   EXPECT_EQ(traj.error().messages()[0],
-            "via point 1: no velocity: the segment methods need a velocity at every point");
-  EXPECT_EQ(traj.error().messages()[1],
             "via point 2: acceleration 0.5 given: two-point cubics cannot meet accelerations "
             "(use the quintic segments)");
   EXPECT_FALSE(SegmentTrajectory::quintic(std::span(points).first(1)));
+  const std::vector<ViaPoint> two = {{0.0, 0.0}, {1.0, 1.5}};
+  auto quintic = SegmentTrajectory::quintic(two);
+  ASSERT_FALSE(quintic);
+  EXPECT_EQ(quintic.error().messages()[0],
+            "via points: two points without a velocity or an acceleration: the least-jerk quintic "
+            "is not determined (any parabola through them has no jerk): give one");
+  // A cubic's least squared acceleration through two points is the straight line.
+  auto line = SegmentTrajectory::cubic(two);
+  ASSERT_TRUE(line) << line.error().what();
+  EXPECT_NEAR(line->at(0.3).v, 1.5, 1e-12);
+  EXPECT_NEAR(line->at(0.3).a, 0.0, 1e-12);
+}
+
+// Free velocities and accelerations everywhere: positions on a parabola at uneven times give
+// the parabola back (it has no jerk, and the least-jerk quintic is unique from 3 points on), and
+// positions on a line give the line from the cubics.
+TEST(SegmentTrajectory, FreeDerivativesReproduceAParabolaAndALine) {
+  Xoshiro256pp rng(21);
+  for (int trial = 0; trial < 200; ++trial) {
+    const double t0 = rng.uniform(-10.0, 10.0), c0 = rng.uniform(-1e3, 1e3);
+    const double c1 = rng.uniform(-1e4, 1e4), c2 = rng.uniform(-1e5, 1e5);
+    std::vector<ViaPoint> parabola, line;
+    double t = t0;
+    const std::size_t n = 3 + rng() % 40;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double u = t - t0;
+      parabola.push_back({t, c0 + c1 * u + c2 * u * u});
+      line.push_back({t, c0 + c1 * u});
+      t += rng.uniform(1e-3, 2e-2);
+    }
+    auto quintic = SegmentTrajectory::quintic(parabola);
+    auto cubic = SegmentTrajectory::cubic(line);
+    ASSERT_TRUE(quintic) << quintic.error().what();
+    ASSERT_TRUE(cubic) << cubic.error().what();
+    for (int s = 0; s <= 50; ++s) {
+      const double ts = t0 + (t - t0) * s / 50.0 * 0.999;
+      const double u = ts - t0;
+      const State q = quintic->at(ts);
+      const double scale =
+          std::abs(c0) + std::abs(c1) * (t - t0) + std::abs(c2) * (t - t0) * (t - t0);
+      EXPECT_NEAR(q.q, c0 + c1 * u + c2 * u * u, 1e-9 * scale) << "trial " << trial;
+      EXPECT_NEAR(q.v, c1 + 2.0 * c2 * u, 1e-7 * (std::abs(c1) + std::abs(c2)))
+          << "trial " << trial;
+      EXPECT_NEAR(q.a, 2.0 * c2, 1e-5 * std::abs(c2) + 1e-6) << "trial " << trial;
+      EXPECT_NEAR(cubic->at(ts).v, c1, 1e-7 * std::abs(c1) + 1e-9) << "trial " << trial;
+    }
+  }
+}
+
+// Free velocities on random points: the cubics' acceleration is continuous at them; the quintics'
+// snap is continuous where the velocity is free (and its jerk where the acceleration is).
+TEST(SegmentTrajectory, FreeVelocitiesMakeTheNextDerivativesContinuous) {
+  Xoshiro256pp rng(22);
+  for (int trial = 0; trial < 500; ++trial) {
+    auto points = random_points(rng, 3 + rng() % 20, true);
+    for (auto& p : points) {
+      if (rng() % 2 == 0) p.v.reset();
+    }
+    std::vector<ViaPoint> cubic_points = points;
+    for (auto& p : cubic_points) p.a.reset();
+    auto cubic = SegmentTrajectory::cubic(cubic_points);
+    auto quintic = SegmentTrajectory::quintic(points);
+    ASSERT_TRUE(cubic) << cubic.error().what();
+    ASSERT_TRUE(quintic) << quintic.error().what();
+    EXPECT_LT(quintic->max_acceleration_step(), 1e-7) << "trial " << trial;
+    for (std::size_t k = 1; k + 1 < points.size(); ++k) {
+      const ViaPoint& p = points[k];
+      const double eps = 1e-5 * std::min(p.t_s - points[k - 1].t_s, points[k + 1].t_s - p.t_s);
+      // The size of the derivatives here: the chords' speed over the shorter segment's time.
+      const double t_min = std::min(p.t_s - points[k - 1].t_s, points[k + 1].t_s - p.t_s);
+      const double speed =
+          (points[k + 1].q - points[k - 1].q) / (points[k + 1].t_s - points[k - 1].t_s);
+      ASSERT_NEAR(quintic->at(p.t_s).q, p.q, 1e-9 * std::max(1.0, std::abs(p.q)));
+      if (!p.v) {
+        // One-sided limits, extrapolated from just inside each segment (a is linear there).
+        const double al = 2.0 * cubic->at(p.t_s - eps).a - cubic->at(p.t_s - 2.0 * eps).a;
+        const double ar = 2.0 * cubic->at(p.t_s + eps).a - cubic->at(p.t_s + 2.0 * eps).a;
+        EXPECT_NEAR(al, ar, 1e-6 * speed / t_min) << "trial " << trial << ", point " << k;
+        // Snap from the jerk on each side (a quadratic in t there): the slope at the point of the
+        // parabola through three samples just inside.
+        const auto snap = [&](double sign) {
+          const double j1 = quintic->at(p.t_s + sign * eps).j;
+          const double j2 = quintic->at(p.t_s + 2.0 * sign * eps).j;
+          const double j3 = quintic->at(p.t_s + 3.0 * sign * eps).j;
+          return sign * (-2.5 * j1 + 4.0 * j2 - 1.5 * j3) / eps;
+        };
+        EXPECT_NEAR(snap(-1.0), snap(1.0), 1e-4 * 360.0 * speed / std::pow(t_min, 3))
+            << "trial " << trial << ", point " << k;
+      }
+    }
+  }
 }
 
 }  // namespace

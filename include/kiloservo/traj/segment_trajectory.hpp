@@ -3,12 +3,16 @@
 // the single polynomial.
 //
 //   * cubic(): two-point cubics meeting position and velocity at both ends (the paper's Figure 4
-//     alternative). Continuous in q and v; the acceleration steps at every interior point.
+//     alternative). Continuous in q and v; the acceleration steps at every interior point whose
+//     velocity is given. Free velocities are chosen to minimise the integrated squared
+//     acceleration (a cubic spline: the acceleration is continuous there, zero at a free end).
 //   * quintic(): two-point quintics meeting position, velocity and acceleration at both ends.
-//     Accelerations that are given are met; free ones are chosen so that the jerk is continuous
-//     too (which minimises the integrated squared jerk; a free end gets zero jerk), by one
-//     tridiagonal solve. Continuous in q, v and a.
-// Every point needs a velocity. Each segment is held as a quintic (or cubic) in the local time
+//     Given velocities and accelerations are met; free ones are chosen to minimise the integrated
+//     squared jerk, which makes the jerk continuous where the acceleration is free and the snap
+//     where the velocity is (a free end gets zero jerk or snap): one block tridiagonal solve,
+//     symmetric positive definite. Continuous in q, v and a. Two points with nothing given
+//     leave it undetermined (every parabola through them has no jerk): refused.
+// Each segment is held as a quintic (or cubic) in the local time
 // u = (t − t_k)/(t_{k+1} − t_k) ∈ [0, 1], where monomials are well conditioned.
 // Any number of points up to kMaxPoints (the segments are allocated by cubic() and quintic(), at
 // set-up). Real-time contract: at() is noexcept and allocates nothing.
