@@ -121,6 +121,14 @@ std::vector<Scene> scenes() {
     out.push_back({"gaps 3.9 px", s});
   }
   {
+    // Crowded on every side: 4.0 px apart in x and 5.3 px in y, no substrate clear of neighbours
+    // beyond any edge.
+    auto s = base;
+    s.pattern.feature_width_um = 227.7;
+    s.pattern.feature_height_um = 98.6;
+    out.push_back({"gaps 4.0 × 5.3 px", s});
+  }
+  {
     // Small features, 8 × 8 px 6 px apart: edges of 8 px, where the corner margins must shrink.
     auto s = base;
     s.camera.width_px = 200;

@@ -274,6 +274,9 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   for (std::size_t e = 0; e < 4; ++e) {
     crowded[e] = neighbour[e] != Neighbour::clear || neighbour[e ^ 1u] == Neighbour::close;
   }
+  // No edge with the substrate clear beyond it: the gaps are measured whole (gap_positions()).
+  bool all_crowded = true;
+  for (std::size_t e = 0; e < 4; ++e) all_crowded = all_crowded && crowded[e];
   double gain = 0.0;  // K(σ) of the pixel locking
   if (locking_ != nullptr) {
     if (std::isnan(blur.sigma_px)) {
@@ -283,6 +286,44 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     }
     if (std::isfinite(blur.sigma_px)) gain = locking_->gain(blur.sigma_px);
   }
+  // A feature that no clear substrate surrounds: each pair of parallel edges with neighbours close
+  // beyond both is measured across its gaps (gap_positions()), and the gaps' deepest level is
+  // the substrate for the other edges (the level regions beyond them lie against the
+  // neighbours' edges, and their sums move steeply with the window's place there).
+  std::array<bool, 4> gapped{};
+  std::array<std::size_t, 4> gap_count{};
+  double gap_level = 0.0;
+  int gap_levels = 0;
+  if (all_crowded) {
+    std::array<bool, 4> measured{};
+    std::array<double, 4> width{};
+    std::array<LevelSums::Line, 4> f_lines{};
+    std::array<int, 4> s_first{};
+    for (std::size_t e = 0; e < 4; ++e) {
+      if (neighbour[e] != Neighbour::close || n[e] < 3 || fea[e].n < 2) continue;
+      f_lines[e] = level_line(fea[e], lo[e], hi[e], true);
+      s_first[e] = fast[e] ? lo[e] : static_cast<int>(w_.s[w_.stride * e]);
+      double level = 0.0;
+      measured[e] = gap_positions(e, lines[e], s_first[e], step, !fast[e], n[e], f_lines[e], false,
+                                  gap_count[e], level, width[e]);
+      if (measured[e]) {
+        gap_level += level;
+        ++gap_levels;
+      }
+    }
+    // Gaps narrower than the window's reach beyond the edge plus the level region, h + 2 px, on
+    // both sides: the neighbour's blur reaches into the window itself, and the pair is measured
+    // across its gaps; wider ones keep the area positions, with the gaps' substrate level.
+    for (std::size_t e = 0; e < 4; ++e) {
+      const std::size_t o = e ^ 1u;
+      if (!measured[e] || !measured[o] || !(std::max(width[e], width[o]) < h_ + 2.0)) continue;
+      double level = 0.0, w = 0.0;
+      gapped[e] = gap_positions(e, lines[e], s_first[e], step, !fast[e], n[e], f_lines[e], true,
+                                gap_count[e], level, w);
+    }
+  }
+  const double gap_substrate =
+      gap_levels > 0 ? gap_level / gap_levels : std::numeric_limits<double>::quiet_NaN();
   for (std::size_t e = 0; e < 4; ++e) {
     const std::size_t count_e = n[e];
     if (count_e < 3) return false;
@@ -298,7 +339,7 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
     LevelSums::Line b_line{0.0, 0.0, 0.0};
     LevelSums::Line f_line{0.0, 0.0, 0.0};
-    if (!substrate_line(e, lines, sub, crowded, lo, hi, b_line)) {
+    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, b_line)) {
       if (fallback == nullptr) return false;
       b_line.mean_v = fallback->substrate;
     }
@@ -312,6 +353,14 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     const std::size_t base = w_.stride * e;
     double* s = w_.s + base;
     double* t = w_.t + base;
+    if (gapped[e]) {
+      first[e] = static_cast<int>(base);
+      count[e] = static_cast<int>(gap_count[e]);
+      lines[e] = fit_edge_line({s, gap_count[e]}, {t, gap_count[e]}, {w_.inlier, gap_count[e]},
+                               {w_.residual, gap_count[e]});
+      if (lines[e].inliers < 3) return false;
+      continue;
+    }
     // The level lines are linear in s: when their gap is wide and of one sign at both ends, no
     // point falls back to the global levels.
     const double s_first = fast[e] ? lo[e] : s[0];
@@ -359,7 +408,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
 bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
                               const std::array<LevelSums, 4>& sub,
                               const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
-                              const std::array<int, 4>& hi, LevelSums::Line& out) const noexcept {
+                              const std::array<int, 4>& hi, double gap_substrate,
+                              LevelSums::Line& out) const noexcept {
   const auto line_of = [&](std::size_t k, bool linear) {
     return level_line(sub[k], lo[k], hi[k], linear);
   };
@@ -396,7 +446,12 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     out = line_of(e ^ 1u, true);
     return true;
   }
-  // No edge clear of neighbours: the edge's own samples, else the perpendicular pair's.
+  // No edge clear of neighbours: the gaps' deepest level where they were measured, else the
+  // edge's own samples, else the perpendicular pair's.
+  if (std::isfinite(gap_substrate)) {
+    out = {0.0, gap_substrate, 0.0};
+    return true;
+  }
   if (sub[e].n >= 2) {
     out = line_of(e, true);
     return true;
@@ -1275,6 +1330,103 @@ LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSum
     out.st += x * y;
   }
   return out;
+}
+
+bool EdgePass::gap_positions(std::size_t e, const EdgeLine& line, int s_first, int step,
+                             bool listed, std::size_t n, const LevelSums::Line& f_line,
+                             bool positions, std::size_t& kept, double& deepest_level,
+                             double& gap_px) noexcept {
+  constexpr int kFar = 24;  // the farthest pixel read beyond the edge
+  const int near = static_cast<int>(std::ceil(h_)) + 1;
+  const int away = kFeatureAfter[e] ? -1 : 1;  // from the feature into the gap
+  const std::size_t base = w_.stride * e;
+  double* s = w_.s + base;
+  double* t = w_.t + base;
+  // Profile k: listed in the scratch (s), or every `step` from s_first. The positions written
+  // over the list never pass the profile read next (kept <= k).
+  const auto at_of = [&](std::size_t k) {
+    return listed ? static_cast<int>(s[k]) : s_first + static_cast<int>(k) * step;
+  };
+  // The edge's mean profile, j = -near .. kFar pixels from the rounded edge into the gap (near is
+  // at most 9: h <= 8).
+  std::array<double, kFar + 10> mean{};
+  std::array<int, kFar + 10> count{};
+  const auto pixel_of = [&](const PixelLine& p, int edge, int j) {
+    const int u = edge + away * j;
+    return u < p.first || u > p.last ? -1 : static_cast<int>(p.origin[u * p.step]);
+  };
+  for (std::size_t k = 0; k < n; ++k) {
+    const int at = at_of(k);
+    const PixelLine p = profile(image_, kAlongX[e], at);
+    const int edge = floor_int(line.at(at) + 0.5);
+    for (int j = -near; j <= kFar; ++j) {
+      const int v = pixel_of(p, edge, j);
+      if (v < 0) break;
+      mean[static_cast<std::size_t>(j + near)] += v;
+      ++count[static_cast<std::size_t>(j + near)];
+    }
+  }
+  const double feature = f_line.at(0.5 * (at_of(0) + at_of(n - 1)));
+  for (std::size_t i = 0; i < mean.size(); ++i) {
+    if (count[i] > 0) mean[i] /= count[i];
+  }
+  // The gap's deepest pixel, then the neighbour's edge: where the mean profile comes back over
+  // the middle between the deepest and the feature level (the first gap only: the walk stops
+  // there); the range ends 3 px beyond it.
+  const auto depth = [&](std::size_t i) { return std::abs(feature - mean[i]); };
+  const auto covered = [&](std::size_t i) {
+    return i < mean.size() && count[i] * 2 >= static_cast<int>(n);
+  };
+  std::size_t deepest = static_cast<std::size_t>(near);
+  std::size_t back = deepest;
+  while (covered(back + 1) && !(depth(back) <= 0.5 * depth(deepest) && back > deepest)) {
+    ++back;
+    if (depth(back) > depth(deepest)) deepest = back;
+  }
+  const double contrast = feature - mean[deepest];  // signed: the feature brighter, positive
+  deepest_level = mean[deepest];
+  if (!(std::abs(contrast) >= 4.0)) return false;
+  if (!(depth(back) <= 0.5 * depth(deepest) && back > deepest)) return false;  // no neighbour
+  const int last = static_cast<int>(back) - near + 3;
+  if (last > kFar) return false;
+  // The neighbour's level: the range's last two pixels on average.
+  const double far_level = 0.5 * (mean[static_cast<std::size_t>(last + near)] +
+                                  mean[static_cast<std::size_t>(last + near - 1)]);
+  // The missing light m_j = F(j) − v_j (F from the feature's level to the neighbour's,
+  // linearly): its sum C·g and first moment C·g·(gap middle) are exact for a symmetric blur,
+  // whatever the substrate; the gap g = Σm / C takes the contrast down to the deepest pixel (a
+  // few per cent short in a narrow gap: widths err by that share of g, and the centre only by
+  // that share of the difference between the gaps on its two sides). The mean profile's first.
+  gap_px = 0.0;
+  for (int j = -near; j <= last; ++j) {
+    const double level =
+        feature + (far_level - feature) * (j + near) / static_cast<double>(last + near);
+    gap_px += (level - mean[static_cast<std::size_t>(j + near)]) / contrast;
+  }
+  kept = 0;
+  if (!positions) return true;
+  // Then each profile's: the edge lies half the gap from its middle.
+  for (std::size_t k = 0; k < n; ++k) {
+    const int at = at_of(k);
+    const PixelLine p = profile(image_, kAlongX[e], at);
+    const int edge = floor_int(line.at(at) + 0.5);
+    const double f0 = f_line.at(at);
+    double m0 = 0.0, m1 = 0.0;
+    bool inside = true;
+    for (int j = -near; j <= last && inside; ++j) {
+      const int v = pixel_of(p, edge, j);
+      inside = v >= 0;
+      const double level = f0 + (far_level - f0) * (j + near) / static_cast<double>(last + near);
+      const double m = (level - v) / contrast;
+      m0 += m;
+      m1 += j * m;
+    }
+    if (!inside || !(m0 > 0.1)) continue;
+    const double middle = m1 / m0;  // in j
+    s[kept] = at;
+    t[kept++] = edge + away * (middle - 0.5 * m0);
+  }
+  return kept >= 3;
 }
 
 bool EdgePass::general_positions(std::size_t e, std::size_t n, const LevelSums::Line& b_line,

@@ -11,6 +11,16 @@
 // or with a neighbouring feature so close that its blur reaches the substrate's level region,
 // takes its substrate level from the feature's edges that are clear (substrate_line()).
 //
+// A feature with no edge clear (a dense pattern, gaps of a few px on every side) has no clear
+// substrate to borrow. Its gaps are then measured whole (gap_positions()): the light missing
+// across a gap, from the feature's level to the neighbour's, has a sum and a first moment that
+// give the gap's width and middle exactly for any symmetric blur, the substrate level aside,
+// and the gap's deepest level is the substrate for the feature's other edges. A pair of edges
+// whose gaps are narrower than h + 2 px takes its positions from the gaps' middles; the others
+// keep the area positions with that substrate (detect_accuracy, when this was introduced:
+// "gaps 4.0 × 5.3 px" RMS 0.0367 → 0.0067 px, max 0.148 → 0.033 px; "small 8×8 px", whose 6 px
+// gaps are crowded too, RMS 0.0170 → 0.0154 px).
+//
 // The level regions are at the same distance from t on both sides, wherever t falls on the pixel
 // grid. Whole pixels just beyond the window would not be: their distances from t differ by up to
 // a pixel with t's phase, and with a blur's tails reaching them the levels' midpoint moved with
@@ -258,7 +268,8 @@ class EdgePass {
   // the perpendicular pair's mean. False if there are no samples at all.
   bool substrate_line(std::size_t e, const EdgeLine* lines, const std::array<LevelSums, 4>& sub,
                       const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
-                      const std::array<int, 4>& hi, LevelSums::Line& out) const noexcept;
+                      const std::array<int, 4>& hi, double gap_substrate,
+                      LevelSums::Line& out) const noexcept;
 
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,
@@ -281,6 +292,19 @@ class EdgePass {
   // `gain`: K(σ) of the pixel locking to take off (0: none).
   LineSums packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
                             const LevelSums::Line& f, double gain) noexcept;
+
+  // The positions of an edge of a feature that no substrate clear of neighbours surrounds (every
+  // edge's gap narrower than the level regions need), from the whole gap beyond each profile:
+  // its missing light's sum and first moment give the gap's width and middle, and the edge lies
+  // half the width from the middle. n profiles: those listed in the scratch (s), or from s_first
+  // every `step` (the fast path lists none); `kept` of them (inside
+  // the image) into the scratch (s, t), the mean profile's deepest level (a few per cent of
+  // the contrast above the substrate in a narrow gap) and the gap's width. False if fewer than 3,
+  // or no neighbour's edge within reach: then the area positions. With `positions` false, only the
+  // level (the scratch is left alone).
+  bool gap_positions(std::size_t e, const EdgeLine& line, int s_first, int step, bool listed,
+                     std::size_t n, const LevelSums::Line& f_line, bool positions,
+                     std::size_t& kept, double& deepest_level, double& gap_px) noexcept;
 
   // area_edge_position() for every point of an edge (sums, outside, half), with the fallback
   // levels where the local ones are too close.

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <utility>
 #include <vector>
 
@@ -78,6 +79,48 @@ double rms(const std::vector<double>& v) {
   double sum_sq = 0.0;
   for (double x : v) sum_sq += x * x;
   return v.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(v.size()));
+}
+
+// Over `frames` renders of `scene` at stage_of(k) (noise realisation k): each true centre's
+// distance to its detection (those within 1 px), the true features 1 px or more inside the
+// image that were not found (`missed`, with the frames), and detections of no true feature.
+struct Found {
+  std::vector<double> errors;
+  std::vector<int> missed;  // the frame of each
+  int false_positives = 0;
+};
+template <class StageOf>
+Found found_inside(const sim::SceneConfig& scene, int frames, StageOf stage_of) {
+  Found found;
+  auto simulator = sim::CameraSimulator::create(scene);
+  EXPECT_TRUE(simulator);
+  if (!simulator) return found;
+  Image image(simulator->width(), simulator->height());
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  const double half_w = 0.5 * scene.pattern.feature_width_um / scene.camera.um_per_px_x;
+  const double half_h = 0.5 * scene.pattern.feature_height_um / scene.camera.um_per_px_y;
+  for (int k = 0; k < frames; ++k) {
+    EXPECT_EQ(simulator->render(stage_of(k), {}, static_cast<std::uint64_t>(k), image.view()),
+              sim::RenderStatus::ok);
+    EXPECT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+    int matched = 0;
+    for (const auto& t : simulator->truth()) {
+      double best = 1e9;
+      for (const auto& f : ws.features()) best = std::min(best, norm(f.centre_px - t.centre_px));
+      const Vec2 c = t.centre_px;
+      const bool inside = c.x - half_w >= 0.5 && c.x + half_w <= image.width() - 1.5 &&
+                          c.y - half_h >= 0.5 && c.y + half_h <= image.height() - 1.5;
+      if (best < 1.0) {
+        found.errors.push_back(best);
+        ++matched;
+      } else if (inside) {
+        found.missed.push_back(k);
+      }
+    }
+    found.false_positives += static_cast<int>(ws.features().size()) - matched;
+  }
+  return found;
 }
 
 DetectorConfig with_method(Method m) {
@@ -287,6 +330,29 @@ TEST(FeatureDetector, FeaturesCloseTogetherKeepTheirAccuracy) {
   EXPECT_LT(std::abs(width_error / static_cast<double>(features.size())), 0.05);
 }
 
+// Features crowded on every side, 4.0 px apart in x and 5.3 px in y: no edge has the substrate
+// clear beyond it to lend its level to the others, and the gaps in x are narrower than the window
+// and level region need (edge_pass.hpp: gap_positions()). Before, this test measured RMS 0.041 px
+// and 0.17 px at most, the two rows of a frame off in opposite directions.
+TEST(FeatureDetector, FeaturesCrowdedOnEverySideKeepTheirAccuracy) {
+  sim::SceneConfig scene;
+  scene.pattern.feature_width_um = 227.7;
+  scene.pattern.feature_height_um = 98.6;
+  Xoshiro256pp rng(12);
+  const Found found = found_inside(scene, 40, [&](int) {
+    return Vec2{rng.uniform(0.0, scene.pattern.pitch_x_um),
+                rng.uniform(0.0, scene.pattern.pitch_y_um)};
+  });
+  EXPECT_TRUE(found.missed.empty());
+  EXPECT_EQ(found.false_positives, 0);
+  ASSERT_GT(found.errors.size(), 280u);
+  const double worst = *std::max_element(found.errors.begin(), found.errors.end());
+  std::printf("crowded on every side: RMS %.4f px, max %.4f px over %zu centres\n",
+              rms(found.errors), worst, found.errors.size());
+  EXPECT_LT(rms(found.errors), 0.015);
+  EXPECT_LT(worst, 0.05);
+}
+
 // Features of 8 x 8 px: the corner margin (3 px a side) would leave 2 px of each edge, too few
 // points for a line; it is capped at a quarter of the edge.
 TEST(FeatureDetector, FindsSmallFeatures) {
@@ -434,35 +500,16 @@ TEST(FeatureDetector, FindsEveryFeatureOfADimFrame) {
   for (double contrast : {20.0, -20.0}) {
     sim::SceneConfig scene;
     scene.pattern.feature_grey = scene.pattern.background_grey + contrast;
-    auto simulator = sim::CameraSimulator::create(scene);
-    ASSERT_TRUE(simulator);
-    Image image(simulator->width(), simulator->height());
-    const DetectorConfig config;
-    DetectorWorkspace ws(config, image.width(), image.height());
-    const double half_w = 0.5 * scene.pattern.feature_width_um / scene.camera.um_per_px_x;
-    const double half_h = 0.5 * scene.pattern.feature_height_um / scene.camera.um_per_px_y;
-    std::vector<double> errors;
-    for (int k = 0; k < 16; ++k) {
-      const Vec2 stage = k == 15 ? Vec2{235.78, 100.33} : Vec2{37.0 * k, 19.0 * k};
-      ASSERT_EQ(simulator->render(stage, {}, static_cast<std::uint64_t>(k), image.view()),
-                sim::RenderStatus::ok);
-      ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-      for (const auto& t : simulator->truth()) {
-        double best = 1e9;
-        for (const auto& f : ws.features()) best = std::min(best, norm(f.centre_px - t.centre_px));
-        const Vec2 c = t.centre_px;
-        const bool inside = c.x - half_w >= 0.5 && c.x + half_w <= image.width() - 1.5 &&
-                            c.y - half_h >= 0.5 && c.y + half_h <= image.height() - 1.5;
-        if (inside) {
-          EXPECT_LT(best, 1.0) << "contrast " << contrast << ", frame " << k;
-        }
-        if (best < 1.0) errors.push_back(best);
-      }
-      EXPECT_LE(ws.features().size(), simulator->truth().size());
-    }
-    ASSERT_FALSE(errors.empty());
-    EXPECT_LT(rms(errors), 0.1) << "contrast " << contrast;
-    EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.3) << "contrast " << contrast;
+    const Found found = found_inside(scene, 16, [](int k) {
+      return k == 15 ? Vec2{235.78, 100.33} : Vec2{37.0 * k, 19.0 * k};
+    });
+    EXPECT_TRUE(found.missed.empty()) << "contrast " << contrast << ": the first in frame "
+                                      << (found.missed.empty() ? -1 : found.missed[0]);
+    EXPECT_EQ(found.false_positives, 0) << "contrast " << contrast;
+    ASSERT_FALSE(found.errors.empty());
+    EXPECT_LT(rms(found.errors), 0.1) << "contrast " << contrast;
+    EXPECT_LT(*std::max_element(found.errors.begin(), found.errors.end()), 0.3)
+        << "contrast " << contrast;
   }
 }
 
