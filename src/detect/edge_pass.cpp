@@ -1336,7 +1336,8 @@ bool EdgePass::gap_positions(std::size_t e, const EdgeLine& line, int s_first, i
                              bool listed, std::size_t n, const LevelSums::Line& f_line,
                              bool positions, std::size_t& kept, double& deepest_level,
                              double& gap_px) noexcept {
-  constexpr int kFar = 24;  // the farthest pixel read beyond the edge
+  constexpr int kFar = 24;                      // the farthest pixel read beyond the edge
+  if (!(h_ >= 0.5 && h_ <= 8.0)) return false;  // a window beyond the detector's bounds
   const int near = static_cast<int>(std::ceil(h_)) + 1;
   const int away = kFeatureAfter[e] ? -1 : 1;  // from the feature into the gap
   const std::size_t base = w_.stride * e;
