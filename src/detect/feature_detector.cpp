@@ -279,8 +279,13 @@ struct DetectorAccess {
   // Gates the last labelling; returns the number of accepted blobs, marking them in sizes_.
   static int accepted(DetectorWorkspace& ws, const DetectorConfig& c, bool count_only) noexcept {
     const auto blobs = ws.labelling_.blobs();
-    const auto candidate = [&c](const Blob& b) {
-      if (b.touches_border) return false;
+    // The paper method has no fitted edges to tell a feature that the border cuts (drop_cut()):
+    // for it, one pixel on the border makes a blob incomplete.
+    const auto incomplete = [&c](const Blob& b) {
+      return b.touches_border || (c.method == Method::paper && b.border_px > 0);
+    };
+    const auto candidate = [&c, &incomplete](const Blob& b) {
+      if (incomplete(b)) return false;
       if (b.area_px < c.min_area_px) return false;
       if (b.box.width < c.min_size_px || b.box.height < c.min_size_px) return false;
       const double fill =
@@ -295,20 +300,23 @@ struct DetectorAccess {
       ws.sizes_[half + n] = b.box.height;
       ++n;
     }
-    if (n == 0) return 0;
-    const int expected_w =
-        c.expected_width_px > 0 ? c.expected_width_px : median({ws.sizes_.data(), n});
-    const int expected_h =
-        c.expected_height_px > 0 ? c.expected_height_px : median({ws.sizes_.data() + half, n});
+    // Without candidates nothing is accepted, but the marks and counts are still this frame's (a
+    // return here left the last frame's marks: its accepted blob numbers were fitted again).
+    const int expected_w = c.expected_width_px > 0 ? c.expected_width_px
+                           : n > 0                 ? median({ws.sizes_.data(), n})
+                                                   : 0;
+    const int expected_h = c.expected_height_px > 0 ? c.expected_height_px
+                           : n > 0                  ? median({ws.sizes_.data() + half, n})
+                                                    : 0;
     int accepted = 0;
-    int incomplete = 0;
+    int incomplete_count = 0;
     int rejected = 0;
     std::size_t k = 0;
     for (const Blob& b : blobs) {
-      bool ok = candidate(b) && within(b.box.width, expected_w, c.size_tolerance) &&
+      bool ok = n > 0 && candidate(b) && within(b.box.width, expected_w, c.size_tolerance) &&
                 within(b.box.height, expected_h, c.size_tolerance);
-      if (b.touches_border) {
-        ++incomplete;
+      if (incomplete(b)) {
+        ++incomplete_count;
       } else if (!ok && b.area_px >= c.min_area_px) {
         ++rejected;
       }
@@ -317,7 +325,7 @@ struct DetectorAccess {
       accepted += ok ? 1 : 0;
     }
     if (!count_only) {
-      ws.rejected_incomplete_ = incomplete;
+      ws.rejected_incomplete_ = incomplete_count;
       ws.rejected_size_ = rejected;
     }
     return accepted;

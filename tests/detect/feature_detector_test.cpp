@@ -542,6 +542,33 @@ TEST(FeatureDetector, ReportsNoFeatureThatTheBorderCutsInAShadedDimFrame) {
   }
 }
 
+// A blob with one pixel on the border: complete for edge-fit, whose fitted edges and size tell a
+// cut feature (drop_cut()), incomplete for the paper method, which has only the box. Two make it
+// incomplete for both: the frame has no candidate then, and the blob accepted in the frame before
+// was fitted again (the gates kept its mark).
+TEST(FeatureDetector, ThePaperMethodTakesOnePixelOnTheBorderAsIncomplete) {
+  Image image(40, 30, 40);
+  for (int y = 5; y < 15; ++y)
+    for (int x = 2; x < 22; ++x) image.view()(x, y) = 200;
+  image.view()(1, 9) = 200;
+  image.view()(0, 9) = 200;  // one pixel on the border, joined to the rectangle
+  DetectorConfig config;
+  config.polarity = Polarity::bright;
+  config.method = Method::paper;
+  DetectorWorkspace ws(config, image.width(), image.height());
+  ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+  EXPECT_EQ(ws.rejected_incomplete(), 1);
+  config.method = Method::edge_fit;
+  ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+  EXPECT_EQ(ws.features().size(), 1u);
+  image.view()(0, 10) = 200;  // two: incomplete for either
+  config.method = Method::edge_fit;
+  ASSERT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+  EXPECT_TRUE(ws.features().empty());
+  EXPECT_EQ(ws.rejected_incomplete(), 1);
+}
+
 TEST(FeatureDetector, StillFindsFeaturesWhoseGreyIsClippedAt255) {
   sim::SceneConfig scene;
   scene.pattern.feature_grey = 300.0;  // over-exposed: the sensor clips at 255
