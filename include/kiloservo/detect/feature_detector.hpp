@@ -47,9 +47,11 @@ struct DetectorConfig {
   int histogram_column_step = 2;
   // A frame has features only if Otsu's two class means are at least min_contrast_grey apart
   // and at least min_separation of their pooled standard deviation (OtsuResult::separation()):
-  // noise alone gives 2.65 at any σ, a smooth gradient at most 3.46; the default scene gives
-  // 10.3, features 10 grey above the substrate at noise σ 2 about 4.4. The floor in grey
-  // levels is for nearly noise-free frames, where 8-bit steps are all there is.
+  // Gaussian noise alone gives 2.65 at any σ, a uniform ramp 3.46; the default scene 11.0,
+  // features 20 and 10 grey above the substrate at noise σ 2 7.2 and 4.5 (`detect --format
+  // json`). A unimodal sample can pass (a narrow peak with a long thin tail): the gates after
+  // it still hold. The floor in grey levels is for nearly noise-free frames, where 8-bit steps
+  // are all there is.
   double min_contrast_grey = 4;
   double min_separation = 4;
   // Gates on the thresholded blobs (features touching the border are always rejected).
