@@ -83,8 +83,7 @@ int run_detect(const DetectOptions& o) {
           line, sizeof line,
           "no features: Otsu's two grey classes are %.1f grey apart, %.2f times their spread "
           "(features need %.1f grey and %.2f times)",
-          otsu.mean_above - otsu.mean_below, otsu.separation(), config.min_contrast_grey,
-          config.min_separation);
+          otsu.contrast(), otsu.separation(), config.min_contrast_grey, config.min_separation);
       std::cerr << "kiloservo detect: " << o.images[i] << ": " << line << '\n';
     }
     results.push_back({o.images[i],
@@ -92,7 +91,7 @@ int run_detect(const DetectOptions& o) {
                        workspace.threshold(),
                        workspace.polarity_used(),
                        {workspace.features().begin(), workspace.features().end()},
-                       otsu.mean_above - otsu.mean_below,
+                       otsu.contrast(),
                        otsu.separation()});
     if (!o.overlay.empty()) {
       const Image overlay =

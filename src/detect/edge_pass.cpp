@@ -296,18 +296,18 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   int gap_levels = 0;
   if (all_crowded) {
     std::array<bool, 4> measured{};
-    std::array<double, 4> width{};
+    std::array<Gap, 4> gaps{};
     std::array<LevelSums::Line, 4> f_lines{};
-    std::array<int, 4> s_first{};
     for (std::size_t e = 0; e < 4; ++e) {
       if (neighbour[e] != Neighbour::close || n[e] < 3 || fea[e].n < 2) continue;
+      if (fast[e]) {  // the fast path lists no profiles: every step from lo
+        double* s = w_.s + w_.stride * e;
+        for (std::size_t k = 0; k < n[e]; ++k) s[k] = lo[e] + static_cast<int>(k) * step;
+      }
       f_lines[e] = level_line(fea[e], lo[e], hi[e], true);
-      s_first[e] = fast[e] ? lo[e] : static_cast<int>(w_.s[w_.stride * e]);
-      double level = 0.0;
-      measured[e] = gap_positions(e, lines[e], s_first[e], step, !fast[e], n[e], f_lines[e], false,
-                                  gap_count[e], level, width[e]);
+      measured[e] = measure_gap(e, lines[e], n[e], f_lines[e], gaps[e]);
       if (measured[e]) {
-        gap_level += level;
+        gap_level += gaps[e].deepest_level;
         ++gap_levels;
       }
     }
@@ -316,10 +316,10 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     // across its gaps; wider ones keep the area positions, with the gaps' substrate level.
     for (std::size_t e = 0; e < 4; ++e) {
       const std::size_t o = e ^ 1u;
-      if (!measured[e] || !measured[o] || !(std::max(width[e], width[o]) < h_ + 2.0)) continue;
-      double level = 0.0, w = 0.0;
-      gapped[e] = gap_positions(e, lines[e], s_first[e], step, !fast[e], n[e], f_lines[e], true,
-                                gap_count[e], level, w);
+      if (!measured[e] || !measured[o]) continue;
+      if (!(std::max(gaps[e].width_px, gaps[o].width_px) < h_ + 2.0)) continue;
+      gap_count[e] = gap_positions(e, lines[e], n[e], f_lines[e], gaps[e]);
+      gapped[e] = gap_count[e] >= 3;
     }
   }
   const double gap_substrate =
@@ -1332,42 +1332,50 @@ LineSums EdgePass::packed_positions(std::size_t e, std::size_t n, const LevelSum
   return out;
 }
 
-bool EdgePass::gap_positions(std::size_t e, const EdgeLine& line, int s_first, int step,
-                             bool listed, std::size_t n, const LevelSums::Line& f_line,
-                             bool positions, std::size_t& kept, double& deepest_level,
-                             double& gap_px) noexcept {
-  constexpr int kFar = 24;                      // the farthest pixel read beyond the edge
+namespace {
+
+// A gap's range of pixels beyond an edge: j = -near .. into it, near = ceil(h) + 1 (at most 9),
+// to kFar at the farthest.
+constexpr int kFar = 24;
+int gap_near(double h) noexcept { return static_cast<int>(std::ceil(h)) + 1; }
+
+// Pixel j of a profile beyond the edge at `edge` (towards `away`), -1 outside the image.
+int gap_pixel(const PixelLine& p, int edge, int away, int j) noexcept {
+  const int u = edge + away * j;
+  return u < p.first || u > p.last ? -1 : static_cast<int>(p.origin[u * p.step]);
+}
+
+// The light missing at pixel j of grey v, in units of the contrast: the level from the feature's,
+// `near_level`, at the range's start to the neighbour's at its end, linearly, less v.
+double missing_light(const Gap& gap, double near_level, int near, int j, double v) noexcept {
+  const double level =
+      near_level + (gap.far_level - near_level) * (j + near) / static_cast<double>(gap.last + near);
+  return (level - v) / gap.contrast;
+}
+
+}  // namespace
+
+bool EdgePass::measure_gap(std::size_t e, const EdgeLine& line, std::size_t n,
+                           const LevelSums::Line& f_line, Gap& gap) const noexcept {
   if (!(h_ >= 0.5 && h_ <= 8.0)) return false;  // a window beyond the detector's bounds
-  const int near = static_cast<int>(std::ceil(h_)) + 1;
+  const int near = gap_near(h_);
   const int away = kFeatureAfter[e] ? -1 : 1;  // from the feature into the gap
-  const std::size_t base = w_.stride * e;
-  double* s = w_.s + base;
-  double* t = w_.t + base;
-  // Profile k: listed in the scratch (s), or every `step` from s_first. The positions written
-  // over the list never pass the profile read next (kept <= k).
-  const auto at_of = [&](std::size_t k) {
-    return listed ? static_cast<int>(s[k]) : s_first + static_cast<int>(k) * step;
-  };
-  // The edge's mean profile, j = -near .. kFar pixels from the rounded edge into the gap (near is
-  // at most 9: h <= 8).
+  const double* s = w_.s + w_.stride * e;
+  // The edge's mean profile, j = -near .. kFar.
   std::array<double, kFar + 10> mean{};
   std::array<int, kFar + 10> count{};
-  const auto pixel_of = [&](const PixelLine& p, int edge, int j) {
-    const int u = edge + away * j;
-    return u < p.first || u > p.last ? -1 : static_cast<int>(p.origin[u * p.step]);
-  };
   for (std::size_t k = 0; k < n; ++k) {
-    const int at = at_of(k);
+    const int at = static_cast<int>(s[k]);
     const PixelLine p = profile(image_, kAlongX[e], at);
     const int edge = floor_int(line.at(at) + 0.5);
     for (int j = -near; j <= kFar; ++j) {
-      const int v = pixel_of(p, edge, j);
+      const int v = gap_pixel(p, edge, away, j);
       if (v < 0) break;
       mean[static_cast<std::size_t>(j + near)] += v;
       ++count[static_cast<std::size_t>(j + near)];
     }
   }
-  const double feature = f_line.at(0.5 * (at_of(0) + at_of(n - 1)));
+  const double feature = f_line.at(0.5 * (s[0] + s[n - 1]));
   for (std::size_t i = 0; i < mean.size(); ++i) {
     if (count[i] > 0) mean[i] /= count[i];
   }
@@ -1384,50 +1392,51 @@ bool EdgePass::gap_positions(std::size_t e, const EdgeLine& line, int s_first, i
     ++back;
     if (depth(back) > depth(deepest)) deepest = back;
   }
-  const double contrast = feature - mean[deepest];  // signed: the feature brighter, positive
-  deepest_level = mean[deepest];
-  if (!(std::abs(contrast) >= 4.0)) return false;
+  gap.deepest_level = mean[deepest];
+  gap.contrast = feature - mean[deepest];  // signed: the feature brighter, positive
+  if (!(std::abs(gap.contrast) >= 4.0)) return false;
   if (!(depth(back) <= 0.5 * depth(deepest) && back > deepest)) return false;  // no neighbour
-  const int last = static_cast<int>(back) - near + 3;
-  if (last > kFar) return false;
+  gap.last = static_cast<int>(back) - near + 3;
+  if (gap.last > kFar) return false;
   // The neighbour's level: the range's last two pixels on average.
-  const double far_level = 0.5 * (mean[static_cast<std::size_t>(last + near)] +
-                                  mean[static_cast<std::size_t>(last + near - 1)]);
-  // The missing light m_j = F(j) − v_j (F from the feature's level to the neighbour's,
-  // linearly): its sum C·g and first moment C·g·(gap middle) are exact for a symmetric blur,
-  // whatever the substrate; the gap g = Σm / C takes the contrast down to the deepest pixel (a
-  // few per cent short in a narrow gap: widths err by that share of g, and the centre only by
-  // that share of the difference between the gaps on its two sides). The mean profile's first.
-  gap_px = 0.0;
-  for (int j = -near; j <= last; ++j) {
-    const double level =
-        feature + (far_level - feature) * (j + near) / static_cast<double>(last + near);
-    gap_px += (level - mean[static_cast<std::size_t>(j + near)]) / contrast;
+  gap.far_level = 0.5 * (mean[static_cast<std::size_t>(gap.last + near)] +
+                         mean[static_cast<std::size_t>(gap.last + near - 1)]);
+  gap.width_px = 0.0;
+  for (int j = -near; j <= gap.last; ++j) {
+    gap.width_px += missing_light(gap, feature, near, j, mean[static_cast<std::size_t>(j + near)]);
   }
-  kept = 0;
-  if (!positions) return true;
-  // Then each profile's: the edge lies half the gap from its middle.
+  return true;
+}
+
+std::size_t EdgePass::gap_positions(std::size_t e, const EdgeLine& line, std::size_t n,
+                                    const LevelSums::Line& f_line, const Gap& gap) noexcept {
+  const int near = gap_near(h_);
+  const int away = kFeatureAfter[e] ? -1 : 1;
+  double* s = w_.s + w_.stride * e;
+  double* t = w_.t + w_.stride * e;
+  // Each profile's missing light: its sum is the gap's width and its first moment the width
+  // times the gap's middle; the edge lies half the width from the middle. The positions written
+  // over the list of profiles never pass the profile read next (kept <= k).
+  std::size_t kept = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    const int at = at_of(k);
+    const int at = static_cast<int>(s[k]);
     const PixelLine p = profile(image_, kAlongX[e], at);
     const int edge = floor_int(line.at(at) + 0.5);
     const double f0 = f_line.at(at);
     double m0 = 0.0, m1 = 0.0;
     bool inside = true;
-    for (int j = -near; j <= last && inside; ++j) {
-      const int v = pixel_of(p, edge, j);
+    for (int j = -near; j <= gap.last && inside; ++j) {
+      const int v = gap_pixel(p, edge, away, j);
       inside = v >= 0;
-      const double level = f0 + (far_level - f0) * (j + near) / static_cast<double>(last + near);
-      const double m = (level - v) / contrast;
+      const double m = missing_light(gap, f0, near, j, v);
       m0 += m;
       m1 += j * m;
     }
     if (!inside || !(m0 > 0.1)) continue;
-    const double middle = m1 / m0;  // in j
     s[kept] = at;
-    t[kept++] = edge + away * (middle - 0.5 * m0);
+    t[kept++] = edge + away * (m1 / m0 - 0.5 * m0);
   }
-  return kept >= 3;
+  return kept;
 }
 
 bool EdgePass::general_positions(std::size_t e, std::size_t n, const LevelSums::Line& b_line,

@@ -12,7 +12,7 @@
 // takes its substrate level from the feature's edges that are clear (substrate_line()).
 //
 // A feature with no edge clear (a dense pattern, gaps of a few px on every side) has no clear
-// substrate to borrow. Its gaps are then measured whole (gap_positions()): the light missing
+// substrate to borrow. Its gaps are then measured whole (Gap, gap_positions()): the light missing
 // across a gap, from the feature's level to the neighbour's, has a sum and a first moment that
 // give the gap's width and middle exactly for any symmetric blur, the substrate level aside,
 // and the gap's deepest level is the substrate for the feature's other edges. A pair of edges
@@ -154,6 +154,19 @@ struct Blur {
   double sigma_px = std::numeric_limits<double>::quiet_NaN();
 };
 
+// The gap beyond an edge, from the mean of its profiles (EdgePass::measure_gap()): the light
+// missing across it, from the feature's level to the neighbour's, has a sum and a first moment
+// exact for any symmetric blur whatever the substrate level; in units of the contrast down to
+// the deepest level (a few per cent short in a narrow gap: widths err by that share of the gap,
+// a centre only by that share of the difference between the gaps on its two sides).
+struct Gap {
+  double deepest_level = 0.0;  // the mean profile's deepest grey: near the substrate's
+  double contrast = 0.0;       // the feature's level less the deepest (signed)
+  double far_level = 0.0;      // the neighbour's level, at the range's end
+  int last = 0;                // the range: pixels -(ceil(h) + 1) .. last beyond the edge
+  double width_px = 0.0;       // the mean profile's missing light: the gap's width
+};
+
 // Global levels, used where the local ones are too close to tell the sides apart.
 struct Levels {
   double substrate;
@@ -293,18 +306,18 @@ class EdgePass {
   LineSums packed_positions(std::size_t e, std::size_t n, const LevelSums::Line& b,
                             const LevelSums::Line& f, double gain) noexcept;
 
-  // The positions of an edge of a feature that no substrate clear of neighbours surrounds (every
-  // edge's gap narrower than the level regions need), from the whole gap beyond each profile:
-  // its missing light's sum and first moment give the gap's width and middle, and the edge lies
-  // half the width from the middle. n profiles: those listed in the scratch (s), or from s_first
-  // every `step` (the fast path lists none); `kept` of them (inside
-  // the image) into the scratch (s, t), the mean profile's deepest level (a few per cent of
-  // the contrast above the substrate in a narrow gap) and the gap's width. False if fewer than 3,
-  // or no neighbour's edge within reach: then the area positions. With `positions` false, only the
-  // level (the scratch is left alone).
-  bool gap_positions(std::size_t e, const EdgeLine& line, int s_first, int step, bool listed,
-                     std::size_t n, const LevelSums::Line& f_line, bool positions,
-                     std::size_t& kept, double& deepest_level, double& gap_px) noexcept;
+  // The gap beyond an edge of a feature that no substrate clear of neighbours surrounds (every
+  // edge's gap narrower than the level regions need), from the mean of its n profiles, listed
+  // in the scratch (s): false if its contrast is under 4 grey, or no neighbour's edge is within
+  // reach (the profile does not come back to the feature's level).
+  bool measure_gap(std::size_t e, const EdgeLine& line, std::size_t n,
+                   const LevelSums::Line& f_line, Gap& gap) const noexcept;
+
+  // The edge's positions from its gap, profile by profile: the missing light's sum and first
+  // moment give the gap's width and middle, and the edge lies half the width from the middle.
+  // Into the scratch (s, t) for the profiles inside the image: their number.
+  std::size_t gap_positions(std::size_t e, const EdgeLine& line, std::size_t n,
+                            const LevelSums::Line& f_line, const Gap& gap) noexcept;
 
   // area_edge_position() for every point of an edge (sums, outside, half), with the fallback
   // levels where the local ones are too close.

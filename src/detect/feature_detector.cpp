@@ -55,8 +55,7 @@ Error validate(const DetectorConfig& c) {
 }
 
 bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexcept {
-  return otsu.mean_above - otsu.mean_below >= config.min_contrast_grey &&
-         otsu.separation() >= config.min_separation;
+  return otsu.contrast() >= config.min_contrast_grey && otsu.separation() >= config.min_separation;
 }
 
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
@@ -279,11 +278,14 @@ struct DetectorAccess {
   // Gates the last labelling; returns the number of accepted blobs, marking them in sizes_.
   static int accepted(DetectorWorkspace& ws, const DetectorConfig& c, bool count_only) noexcept {
     const auto blobs = ws.labelling_.blobs();
-    // The paper method has no fitted edges to tell a feature that the border cuts (drop_cut()):
-    // for it, one pixel on the border makes a blob incomplete.
-    const auto incomplete = [&c](const Blob& b) {
-      return b.touches_border || (c.method == Method::paper && b.border_px > 0);
-    };
+    // A blob is incomplete where 2 or more of its pixels lie side by side along the border. A
+    // feature the border cuts reaches it with its whole side; one just inside it may have a pixel
+    // of noise there, joined to it, at a low contrast (detect_accuracy's "contrast 20 grey" lost
+    // 0.6 % of its features when one pixel made a blob incomplete), and two side by side are
+    // rarer by that probability again. Edge-fit then tells a cut feature by its fitted edges
+    // (drop_cut()); the paper method, which has only the box, keeps one pixel as its rule.
+    const int border_limit = c.method == Method::paper ? 1 : 2;
+    const auto incomplete = [border_limit](const Blob& b) { return b.border_px >= border_limit; };
     const auto candidate = [&c, &incomplete](const Blob& b) {
       if (incomplete(b)) return false;
       if (b.area_px < c.min_area_px) return false;

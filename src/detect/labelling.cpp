@@ -236,7 +236,7 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
       label[i] = static_cast<std::int32_t>(ws.blob_count_);
       ws.sides_[ws.blob_count_] = {-2, 0, -2, 0};
       // While accumulating, box.width/height hold the exclusive right/bottom bounds.
-      ws.blobs_[ws.blob_count_++] = {{run.x0, run.y, run.x1 + 1, run.y + 1}, 0, 0, false};
+      ws.blobs_[ws.blob_count_++] = {{run.x0, run.y, run.x1 + 1, run.y + 1}, 0, 0};
     } else {
       const std::int32_t root = parent[up];  // up's parent is its root already
       parent[i] = root;
@@ -267,7 +267,6 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   }
   for (std::size_t b = 0; b < ws.blob_count_; ++b) {
     Box& box = ws.blobs_[b].box;
-    ws.blobs_[b].touches_border = ws.blobs_[b].border_px >= 2;
     box.width -= box.x;
     box.height -= box.y;
   }

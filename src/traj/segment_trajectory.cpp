@@ -14,16 +14,21 @@ namespace kiloservo::traj {
 
 namespace {
 
+// "[source: ]via points", for a message about all the points.
+std::string points_label(const ViaPointSource& from) {
+  return (from.source.empty() ? std::string() : std::string(from.source) + ": ") + "via points";
+}
+
 Error check_segments(std::span<const ViaPoint> points, const ViaPointSource& from, bool cubic) {
   Error errors;
   if (auto valid = validate_via_points(points, from, std::numeric_limits<std::size_t>::max());
       !valid) {
     errors.merge(valid.error());
   }
-  const std::string prefix = from.source.empty() ? "" : std::string(from.source) + ": ";
-  if (points.size() == 1) errors.add(prefix + "via points: segments need at least two points");
+  const std::string prefix = points_label(from);
+  if (points.size() == 1) errors.add(prefix + ": segments need at least two points");
   if (points.size() > SegmentTrajectory::kMaxPoints) {
-    errors.add(prefix + "via points: " + std::to_string(points.size()) +
+    errors.add(prefix + ": " + std::to_string(points.size()) +
                " points exceed the supported maximum of " +
                std::to_string(SegmentTrajectory::kMaxPoints) + " for segments");
   }
@@ -36,7 +41,7 @@ Error check_segments(std::span<const ViaPoint> points, const ViaPointSource& fro
   if (!cubic && points.size() == 2 && !points[0].v && !points[0].a && !points[1].v &&
       !points[1].a) {
     errors.add(prefix +
-               "via points: two points without a velocity or an acceleration: the least-jerk "
+               ": two points without a velocity or an acceleration: the least-jerk "
                "quintic is not determined (any parabola through them has no jerk): give one");
   }
   return errors;
@@ -54,6 +59,27 @@ Error check_segments(std::span<const ViaPoint> points, const ViaPointSource& fro
 // derivatives: c = P·x + d·Δq with x = (v0, a0, v1, a1) (cubic: (v0, v1)), and
 // ∫ (q⁽ᵐ⁾)² dt = T^(1−2m) · cᵀ·G·c with G the Gram matrix of the monomials' m-th derivatives on
 // [0, 1]. Returns false if the system is singular (check_segments() refuses the one case).
+// A segment of length T: its order-m coefficients' rows (cubic c2, c3; quintic c3, c4, c5) over
+// the end derivatives x, over Δq, and their Gram matrix.
+struct OrderRows {
+  std::size_t count;
+  double p[3][4];
+  double dq[3];
+  double g[3][3];
+};
+OrderRows order_rows(bool quintic, double T) {
+  if (quintic) {
+    const double T2 = T * T;
+    return {3,
+            {{-6.0 * T, -1.5 * T2, -4.0 * T, 0.5 * T2},
+             {8.0 * T, 1.5 * T2, 7.0 * T, -T2},
+             {-3.0 * T, -0.5 * T2, -3.0 * T, 0.5 * T2}},
+            {10.0, -15.0, 6.0},
+            {{36, 72, 120}, {72, 192, 360}, {120, 360, 720}}};
+  }
+  return {2, {{-2.0 * T, -T}, {T, T}}, {3.0, -2.0}, {{4, 6}, {6, 12}}};
+}
+
 bool free_derivatives(std::span<const ViaPoint> points, bool quintic, std::vector<double>& v,
                       std::vector<double>& a) {
   const std::size_t n = points.size();
@@ -76,36 +102,11 @@ bool free_derivatives(std::span<const ViaPoint> points, bool quintic, std::vecto
   for (std::size_t k = 0; k + 1 < n; ++k) {
     const double T = points[k + 1].t_s - points[k].t_s;
     const double dq = points[k + 1].q - points[k].q;
-    // Rows: the order-m coefficients (cubic c2, c3; quintic c3, c4, c5) over x, and over Δq.
-    double P[3][4];
-    double dp[3];
-    std::size_t rows;
-    double G[3][3];
-    if (quintic) {
-      const double T2 = T * T;
-      const double p[3][4] = {{-6.0 * T, -1.5 * T2, -4.0 * T, 0.5 * T2},
-                              {8.0 * T, 1.5 * T2, 7.0 * T, -T2},
-                              {-3.0 * T, -0.5 * T2, -3.0 * T, 0.5 * T2}};
-      const double g[3][3] = {{36, 72, 120}, {72, 192, 360}, {120, 360, 720}};
-      std::copy(&p[0][0], &p[0][0] + 12, &P[0][0]);
-      std::copy(&g[0][0], &g[0][0] + 9, &G[0][0]);
-      dp[0] = 10.0;
-      dp[1] = -15.0;
-      dp[2] = 6.0;
-      rows = 3;
-    } else {
-      const double p[2][2] = {{-2.0 * T, -T}, {T, T}};
-      const double g[2][2] = {{4, 6}, {6, 12}};
-      for (std::size_t i = 0; i < 2; ++i) {
-        for (std::size_t j = 0; j < 2; ++j) {
-          P[i][j] = p[i][j];
-          G[i][j] = g[i][j];
-        }
-      }
-      dp[0] = 3.0;
-      dp[1] = -2.0;
-      rows = 2;
-    }
+    const OrderRows o = order_rows(quintic, T);
+    const auto& P = o.p;
+    const auto& G = o.g;
+    const auto& dp = o.dq;
+    const std::size_t rows = o.count;
     const double w = std::pow(T, 1.0 - 2.0 * (quintic ? 3.0 : 2.0));
     // H += w·PᵀGP, b −= w·PᵀG·d·Δq over the segment's unknowns k·r .. k·r + l − 1.
     for (std::size_t i = 0; i < l; ++i) {
@@ -227,7 +228,7 @@ Expected<SegmentTrajectory> SegmentTrajectory::cubic(std::span<const ViaPoint> p
   if (Error errors = check_segments(points, from, true); !errors.empty()) return errors;
   std::vector<double> v, a;
   if (!free_derivatives(points, false, v, a)) {
-    return Error(via_point_label(0, from) + ": the free velocities are not determined");
+    return Error(points_label(from) + ": the free velocities are not determined (singular)");
   }
   SegmentTrajectory traj;
   traj.n_segments_ = points.size() - 1;
@@ -248,7 +249,7 @@ Expected<SegmentTrajectory> SegmentTrajectory::quintic(std::span<const ViaPoint>
   if (Error errors = check_segments(points, from, false); !errors.empty()) return errors;
   std::vector<double> v, a;
   if (!free_derivatives(points, true, v, a)) {
-    return Error(via_point_label(0, from) + ": the free derivatives are not determined");
+    return Error(points_label(from) + ": the free derivatives are not determined (singular)");
   }
   const std::size_t n = points.size();
   const std::size_t segments = n - 1;

@@ -34,19 +34,18 @@ TEST(Labelling, FindsEachBlobsBoxAreaAndBorderContact) {
   const auto blobs = ws.blobs();
   ASSERT_EQ(blobs.size(), 3u);
   EXPECT_EQ(blobs[0].border_px, 2);
-  EXPECT_TRUE(blobs[0].touches_border);
   EXPECT_EQ(blobs[1].box.x, 6);
   EXPECT_EQ(blobs[1].box.y, 1);
   EXPECT_EQ(blobs[1].box.width, 3);
   EXPECT_EQ(blobs[1].box.height, 3);
   EXPECT_EQ(blobs[1].area_px, 8);  // a ring: the hole is not part of it
-  EXPECT_FALSE(blobs[1].touches_border);
+  EXPECT_EQ(blobs[1].border_px, 0);
   EXPECT_EQ(blobs[2].area_px, 4);
 }
 
-// A blob with one pixel on the border (noise joined to a feature just inside) is complete; two
-// side by side along a border, in a row or in a column, make it incomplete.
-TEST(Labelling, OnePixelOnTheBorderDoesNotMakeABlobIncomplete) {
+// A blob's longest line of adjacent pixels along a border, in a row or in a column: single
+// pixels on two borders give 1 (noise joined to a feature just inside), two side by side 2.
+TEST(Labelling, MeasuresEachBlobsLongestLineAlongTheBorder) {
   const Image image = from_rows({
       "..#.......",
       ".###...##.",
@@ -59,9 +58,7 @@ TEST(Labelling, OnePixelOnTheBorderDoesNotMakeABlobIncomplete) {
   const auto blobs = ws.blobs();
   ASSERT_EQ(blobs.size(), 2u);
   EXPECT_EQ(blobs[0].border_px, 1);  // (2, 0) and (3, 4): single pixels on two borders
-  EXPECT_FALSE(blobs[0].touches_border);
   EXPECT_EQ(blobs[1].border_px, 2);  // (9, 2) and (9, 3)
-  EXPECT_TRUE(blobs[1].touches_border);
 }
 
 TEST(Labelling, JoinsDiagonalNeighboursAndUShapes) {
@@ -91,7 +88,7 @@ TEST(Labelling, DarkPolarityLabelsTheDarkSide) {
   ASSERT_EQ(label_blobs(image.view(), 100, Polarity::dark, ws), LabelStatus::ok);
   ASSERT_EQ(ws.blobs().size(), 1u);
   EXPECT_EQ(ws.blobs()[0].area_px, 4);
-  EXPECT_FALSE(ws.blobs()[0].touches_border);
+  EXPECT_EQ(ws.blobs()[0].border_px, 0);
 }
 
 TEST(Labelling, KeepsTheFirstBlobsWhenTheWorkspaceIsFull) {
@@ -158,7 +155,6 @@ std::vector<Blob> flood_fill_blobs(ConstGrayView image, int threshold, bool brig
       };
       b.border_px = std::max(std::max(line(0, 0, 1, 0, w), line(0, h - 1, 1, 0, w)),
                              std::max(line(0, 0, 0, 1, h), line(w - 1, 0, 0, 1, h)));
-      b.touches_border = b.border_px >= 2;
       blobs.push_back(b);
     }
   }
@@ -198,7 +194,6 @@ TEST(Labelling, MatchesAFloodFillOnRandomImagesOfEveryWidthClass) {
           EXPECT_EQ(blobs[i].box.height, expected[i].box.height) << where;
           EXPECT_EQ(blobs[i].area_px, expected[i].area_px) << where;
           EXPECT_EQ(blobs[i].border_px, expected[i].border_px) << where;
-          EXPECT_EQ(blobs[i].touches_border, expected[i].touches_border) << where;
         }
       }
     }

@@ -18,8 +18,8 @@ struct ImageDetections {
   int threshold = 0;
   Polarity polarity = Polarity::bright;
   std::vector<Feature> features;
-  double contrast_grey = 0.0;  // Otsu's class means apart
-  double separation = 0.0;     // the same in their pooled spread (OtsuResult::separation())
+  double contrast_grey = 0.0;  // OtsuResult::contrast()
+  double separation = 0.0;     // OtsuResult::separation()
 };
 
 std::string detections_csv(std::span<const ImageDetections> images);

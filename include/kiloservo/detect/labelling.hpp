@@ -1,12 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Run-based connected-component labelling of a thresholded image: each blob's bounding box,
-// area and whether it touches the image border.
-//
-// A blob touches the border where 2 or more of its pixels lie next to each other along it. A
-// feature cut by the border reaches it with its whole side; one just inside it may have a pixel
-// of noise there, joined to it, at a low contrast (detect_accuracy's "contrast 20 grey" lost 0.6 %
-// of the features that way when any border pixel made a blob incomplete), and two such pixels
-// side by side are rarer by that probability again.
+// area and its longest line of pixels along the image border (which of those are incomplete is
+// the detector's rule: feature_detector.cpp).
 //
 // The foreground pixels of each row form runs; a run joins every run of the row above that it
 // touches (8-connectivity, as OpenCV's findContours), through a union-find over the runs. This
@@ -47,8 +42,7 @@ struct Box {
 struct Blob {
   Box box;
   int area_px = 0;
-  int border_px = 0;            // its longest line of adjacent pixels along one image border
-  bool touches_border = false;  // border_px >= 2: incomplete
+  int border_px = 0;  // its longest line of adjacent pixels along one image border
 };
 
 enum class LabelStatus {

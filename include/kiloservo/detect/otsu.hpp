@@ -33,11 +33,12 @@ struct OtsuResult {
   std::uint64_t count_below = 0;
   std::uint64_t count_above = 0;
   double within_sd = 0.0;  // the two classes' pooled standard deviation about their own means
-  // How far apart the class means are in within_sd: 2√3 ≈ 3.46 for a uniform range of levels
-  // (a smooth ramp), 2.65 for Gaussian noise at any σ; infinite for two pure levels. 0 with a
-  // class empty.
+  // How far apart the class means are: in grey, and in within_sd. The separation is 2√3 ≈ 3.46
+  // for a uniform range of levels (a smooth ramp), 2.65 for Gaussian noise at any σ; infinite
+  // for two pure levels; 0 with a class empty.
+  [[nodiscard]] double contrast() const noexcept { return mean_above - mean_below; }
   [[nodiscard]] double separation() const noexcept {
-    const double apart = mean_above - mean_below;
+    const double apart = contrast();
     if (count_above == 0 || apart <= 0.0) return 0.0;
     return within_sd > 0.0 ? apart / within_sd : std::numeric_limits<double>::infinity();
   }
