@@ -69,7 +69,7 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
   const auto need = [&](std::size_t found) {
     return Error(source + ": " + std::to_string(found) +
                  " features on the lattice: calibration needs at least " +
-                 std::to_string(options.min_points) + ", in at least 2 rows and 2 columns");
+                 std::to_string(options.min_points) + ", in a row, a column or a lattice");
   };
   const std::size_t n = centres.size();
   if (n < static_cast<std::size_t>(options.min_points)) return need(n);
@@ -90,9 +90,12 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
     }
   }
   Vec2 b1, b2;
-  if (!vote(vectors, {}, b1) || !vote(vectors, b1, b2)) return need(n);
+  if (!vote(vectors, {}, b1)) return need(n);
+  // A single line of features (a row or a column) has one direction only.
+  const bool line = !vote(vectors, b1, b2);
+  if (line) b2 = Vec2{-b1.y, b1.x};  // its normal: no step is taken along it
   // Gauss reduction to the shortest basis of the same lattice.
-  for (int iteration = 0; iteration < 16; ++iteration) {
+  for (int iteration = 0; iteration < 16 && !line; ++iteration) {
     if (dot(b2, b2) < dot(b1, b1)) std::swap(b1, b2);
     const double mu = std::round(dot(b1, b2) / dot(b1, b1));
     if (mu == 0) break;
@@ -103,6 +106,9 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
   Vec2 ey = ex == b1 ? b2 : b1;
   if (ex.x < 0) ex = -ex;
   if (cross(ex, ey) < 0) ey = -ey;
+  // Along which axes the lattice is seen (a line: the one it runs along).
+  const bool seen_x = !line || ex == b1 || ex == -b1;
+  const bool seen_y = !line || !seen_x;
 
   // Grow the indices from the centre nearest the image centre.
   const Vec2 middle{0.5 * (width_px - 1), 0.5 * (height_px - 1)};
@@ -123,6 +129,7 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
     const std::size_t a = queue.front();
     queue.pop_front();
     for (const auto& step : kSteps) {
+      if ((step[0] != 0 && !seen_x) || (step[1] != 0 && !seen_y)) continue;
       const LatticeIndex2 site{index[a].i + step[0], index[a].j + step[1]};
       if (taken.count({site.i, site.j}) != 0) continue;
       const Vec2 predicted =
@@ -189,12 +196,12 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
       result.rejected_px.push_back(centres[a]);
     }
   }
-  result.axis_x_px = ex;
-  result.axis_y_px = ey;
   result.columns = static_cast<int>(columns.size());
   result.rows = static_cast<int>(rows.size());
-  if (result.points.size() < static_cast<std::size_t>(options.min_points) || result.columns < 2 ||
-      result.rows < 2) {
+  // An axis no two points are apart along is not seen: a single row or column.
+  result.axis_x_px = result.columns >= 2 ? ex : Vec2{};
+  result.axis_y_px = result.rows >= 2 ? ey : Vec2{};
+  if (result.points.size() < static_cast<std::size_t>(options.min_points)) {
     return need(result.points.size());
   }
   return result;

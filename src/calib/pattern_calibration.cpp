@@ -58,9 +58,10 @@ struct FeatureShape {
   double corner_margin_px = 3.0;
 };
 
+// `square`: µm per px along y is the one along x (a single line of features).
 Vec2 model(const Eigen::VectorXd& p, const Observation& o, double r2_inverse,
-           const FeatureShape& shape) noexcept {
-  const Mat2 a = linear_part(p[kSx], p[kSy], p[kTheta], p[kSkew]);
+           const FeatureShape& shape, bool square) noexcept {
+  const Mat2 a = linear_part(p[kSx], square ? p[kSx] : p[kSy], p[kTheta], p[kSkew]);
   const auto t = static_cast<Eigen::Index>(kCamera + 2 * o.view);
   const Vec2 centre_um = o.lattice_um + Vec2{p[t], p[t + 1]};
   const Vec2 c{p[kCx], p[kCy]};
@@ -107,12 +108,14 @@ struct Problem {
   std::vector<Observation> observations;
   double r2_inverse = 0.0;
   FeatureShape shape;
+  bool square = false;     // kSy follows kSx (not free)
   std::vector<bool> free;  // per parameter
 
   [[nodiscard]] Eigen::VectorXd residual(const Eigen::VectorXd& p) const {
     Eigen::VectorXd r(static_cast<Eigen::Index>(2 * observations.size()));
     for (std::size_t k = 0; k < observations.size(); ++k) {
-      const Vec2 u = model(p, observations[k], r2_inverse, shape) - observations[k].image_px;
+      const Vec2 u =
+          model(p, observations[k], r2_inverse, shape, square) - observations[k].image_px;
       r[static_cast<Eigen::Index>(2 * k)] = u.x;
       r[static_cast<Eigen::Index>(2 * k + 1)] = u.y;
     }
@@ -251,6 +254,7 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   Problem problem;
   CalibrationResult result;
   std::vector<Vec2> sizes;  // feature sizes (px), for the edge-fit centre
+  bool seen_x = false, seen_y = false;  // the lattice's axes, in any image
   for (std::size_t v = 0; v < views.size(); ++v) {
     auto indexed =
         index_lattice(views[v].centres_px, width_px, height_px, views[v].name, options.indexing);
@@ -267,8 +271,13 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
            static_cast<int>(v)});
     }
     result.rejected += static_cast<int>(indexed->rejected_px.size());
+    seen_x = seen_x || indexed->columns >= 2;
+    seen_y = seen_y || indexed->rows >= 2;
   }
   if (!errors.empty()) return errors;
+  // A single line of features (every image a row, or every image a column) shows the scale
+  // along one lattice axis only: the pixels are then taken as square and unskewed.
+  const bool line = !(seen_x && seen_y);
   const auto k_views = static_cast<Eigen::Index>(views.size());
   const auto n = static_cast<Eigen::Index>(problem.observations.size());
   result.points = static_cast<int>(n);
@@ -285,7 +294,14 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
     target(k, 1) = o.image_px.y;
   }
   const Eigen::MatrixXd solution = design.colPivHouseholderQr().solve(target);
-  const Mat2 m{solution(0, 0), solution(1, 0), solution(0, 1), solution(1, 1)};
+  Mat2 m{solution(0, 0), solution(1, 0), solution(0, 1), solution(1, 1)};
+  if (line && seen_x) {
+    m.b = -m.c;  // M = [[a, -c], [c, a]]: a rotation over a scale
+    m.d = m.a;
+  } else if (line) {
+    m.a = m.d;
+    m.c = -m.b;
+  }
   const double theta = std::atan2(m.c, m.a);
   // Rᵀ·M = [[1/sx, tan(skew)/sy], [0, 1/sy]]
   const double cs = std::cos(theta), sn = std::sin(theta);
@@ -301,7 +317,7 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   linear.um_per_px_x = 1.0 / inv_sx;
   linear.um_per_px_y = 1.0 / inv_sy;
   linear.rotation_deg = theta * kDeg;
-  linear.skew_deg = std::atan(upper / inv_sy) * kDeg;
+  linear.skew_deg = line ? 0.0 : std::atan(upper / inv_sy) * kDeg;
   linear.k1 = 0.0;
   linear.principal_point_px = {0.5 * (width_px - 1), 0.5 * (height_px - 1)};
   linear.distortion_radius_px = TelecentricCamera::diagonal_radius_px(width_px, height_px);
@@ -317,10 +333,19 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
     return Error("calibrate: skew " + num(linear.skew_deg) +
                  " deg: must be in [-10, 10]: the pitch does not match the pattern's lattice");
   }
-  if (n * 2 <= kCamera + 2 * k_views) {
+  const Eigen::Index parameters = kCamera + 2 * k_views - (line ? 2 : 0);
+  if (n * 2 <= parameters) {
     return Error("calibrate: " + std::to_string(n) + " features in " + std::to_string(k_views) +
-                 " images: too few for the " + std::to_string(kCamera + 2 * k_views) +
+                 " images: too few for the " + std::to_string(parameters) +
                  " parameters (needs more than half as many features)");
+  }
+  if (line) {
+    const char* seen = seen_x ? "um_per_px_x" : "um_per_px_y";
+    const char* unseen = seen_x ? "um_per_px_y" : "um_per_px_x";
+    result.warnings.push_back(std::string(unseen) + " and skew_deg are not observable from a " +
+                              (seen_x ? "single row" : "single column") +
+                              " of features: square pixels assumed (" + unseen + " = " + seen +
+                              ", skew 0)");
   }
   result.linear = linear;
 
@@ -355,6 +380,8 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
     p[kCamera + 2 * v + 1] = translation.y;
   }
   problem.free.assign(static_cast<std::size_t>(p.size()), true);
+  problem.square = line;
+  if (line) problem.free[kSy] = problem.free[kSkew] = false;
   Fit fit = solve(problem, p, options.max_iterations);
   const double k1_corner_std = fit.std[kK1] * radius;
   const double pp_std = std::max(fit.std[kCx], fit.std[kCy]);
@@ -395,13 +422,13 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   result.iterations = fit.iterations;
   CameraParams& out = result.params;
   out.um_per_px_x = fit.p[kSx];
-  out.um_per_px_y = fit.p[kSy];
+  out.um_per_px_y = line ? fit.p[kSx] : fit.p[kSy];
   out.rotation_deg = fit.p[kTheta] * kDeg;
   out.skew_deg = fit.p[kSkew] * kDeg;
   out.k1 = fit.p[kK1];
   out.principal_point_px = {fit.p[kCx], fit.p[kCy]};
   out.distortion_radius_px = radius;
-  result.std = {fit.std[kSx],          fit.std[kSy], fit.std[kTheta] * kDeg,
+  result.std = {fit.std[kSx],          fit.std[line ? kSx : kSy], fit.std[kTheta] * kDeg,
                 fit.std[kSkew] * kDeg, fit.std[kK1], fit.std[kCx],
                 fit.std[kCy]};
   for (Eigen::Index v = 0; v < k_views; ++v) {

@@ -119,12 +119,50 @@ TEST(PatternCalibration, ToleratesMissingFeaturesASpuriousBlobAndTheBorder) {
   EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 100e-6);
 }
 
+// A view one feature high (a row) or one wide (a column), rotated, with square pixels; the
+// stage moves across the line and along it between the views, keeping the line in view.
+struct LineCase {
+  const char* name;
+  int width_px, height_px;
+  std::vector<Vec2> stages;
+  const char* warning;
+};
+
+TEST(PatternCalibration, ASingleRowOrColumnIsCalibratedWithSquarePixelsAndSaysSo) {
+  const LineCase cases[] = {
+      {"row", 619, 45, {{0, 45}, {53, 55}, {-91, 62}}, "um_per_px_y and skew_deg are not "
+                                                       "observable from a single row"},
+      {"column", 110, 480, {{90, 0}, {130, 37}, {110, -61}}, "um_per_px_x and skew_deg are not "
+                                                        "observable from a single column"}};
+  for (const LineCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    sim::SceneConfig scene;
+    scene.camera.width_px = c.width_px;
+    scene.camera.height_px = c.height_px;
+    scene.camera.um_per_px_x = scene.camera.um_per_px_y = 3.08;
+    scene.camera.rotation_deg = 0.3;
+    const auto views = views_of(scene, c.stages);
+    auto result = calibrate(views, c.width_px, c.height_px, CalibrationOptions{});
+    ASSERT_TRUE(result) << result.error().what();
+    const CameraParams& p = result->params;
+    EXPECT_LT(std::abs(p.um_per_px_x / 3.08 - 1.0), 50e-6);
+    EXPECT_EQ(p.um_per_px_y, p.um_per_px_x);
+    EXPECT_EQ(p.skew_deg, 0.0);
+    EXPECT_LT(std::abs(p.rotation_deg - 0.3), 0.005);
+    EXPECT_LT(result->rms_residual_px, 0.05);
+    EXPECT_GT(result->std.um_per_px_x, 0.0);
+    bool warned = false;
+    for (const auto& w : result->warnings) warned |= w.find(c.warning) != std::string::npos;
+    EXPECT_TRUE(warned);
+  }
+}
+
 TEST(PatternCalibration, TooFewFeaturesIsAnErrorNamingTheImage) {
   std::vector<CalibrationView> views{{"tiny.png", {{10, 10}, {88, 10}, {10, 47}}, {}}};
   auto result = calibrate(views, 619, 75, CalibrationOptions{});
   ASSERT_FALSE(result);
   EXPECT_NE(result.error().what().find("tiny.png: 3 features on the lattice: calibration needs at "
-                                       "least 4, in at least 2 rows and 2 columns"),
+                                       "least 4, in a row, a column or a lattice"),
             std::string::npos)
       << result.error().what();
 }

@@ -77,9 +77,41 @@ TEST_F(EncodeCommand, TooFewFeaturesIsExitTwoNamingTheImage) {
   const Outcome r = run("calibrate --pitch-um 240 115 " + path("narrow.png"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("narrow.png: "), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("calibration needs at least 4, in at least 2 rows and 2 columns"),
+  EXPECT_NE(r.err.find("calibration needs at least 4, in a row, a column or a lattice"),
             std::string::npos)
       << r.err;
+}
+
+TEST_F(EncodeCommand, AStripOfOneRowCalibratesWithAWarningAndEncodes) {
+  // 45 px high: one row of complete features, the rows above and below cut by the border.
+  std::ofstream(path("row.toml")) << "[camera]\nheight_px = 45\n";
+  std::string images;
+  for (int k = 0; k < 4; ++k) {
+    const std::string image = path("row" + std::to_string(k) + ".png");
+    const Outcome r = run("render --config " + path("row.toml") + " --x-um " +
+                          std::to_string(20 * k) + " --y-um 60 --vx-um-s 20000 --frame " +
+                          std::to_string(k) + " --out " + image);
+    ASSERT_EQ(r.status, 0) << r.err;
+    images += " " + image;
+  }
+  const Outcome c = run("calibrate --pitch-um 240 115" + images + " --out " + path("row.cal"));
+  ASSERT_EQ(c.status, 0) << c.err;
+  EXPECT_NE(c.err.find("warning: um_per_px_y and skew_deg are not observable from a single row"),
+            std::string::npos)
+      << c.err;
+  const Outcome e = run("encode --calib " + path("row.cal") + images);
+  ASSERT_EQ(e.status, 0) << e.err;
+  std::istringstream rows(e.out);
+  std::string row;
+  std::getline(rows, row);
+  int k = 0;
+  for (; std::getline(rows, row); ++k) {
+    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
+    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
+    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
+    EXPECT_EQ(row.substr(c3 + 1), "ok") << row;
+  }
+  EXPECT_EQ(k, 4);
 }
 
 TEST_F(EncodeCommand, ACalibrationFileWithAMissingOrWrongKeyIsExitTwo) {

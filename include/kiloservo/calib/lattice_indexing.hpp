@@ -8,7 +8,9 @@
 // follows a distorted lattice; a global affine fit finally rejects any centre that is not on it
 // (a spurious blob). The lattice's x axis is the basis vector closer to the image's x axis,
 // pointing to +x; its y axis makes a right-handed pair in image coordinates (y down) — so a
-// calibration from it has rotation_deg in (-45°, 45°].
+// calibration from it has rotation_deg in (-45°, 45°]. A single line of features (a strip that
+// holds one row, a narrow view one column) is indexed along the axis it runs along — the lattice's
+// x when it lies closer to the image's x axis — and the other axis is not seen.
 //
 // Set-up code: allocates, and reports too few centres as an Error.
 #pragma once
@@ -35,8 +37,8 @@ struct IndexedPoint {
 };
 
 struct LatticeIndexing {
-  Vec2 axis_x_px;  // image vector of one pitch along the lattice's x
-  Vec2 axis_y_px;
+  Vec2 axis_x_px;  // image vector of one pitch along the lattice's x (zero: not seen)
+  Vec2 axis_y_px;  // along y (zero: not seen, a single row)
   std::vector<IndexedPoint> points;  // the centres on the lattice
   std::vector<Vec2> rejected_px;     // centres that are not (spurious blobs, duplicates)
   int columns = 0;                   // distinct i among `points`

@@ -18,6 +18,9 @@
 //   k1 is not observable when σ(k1)·R — the uncertainty of the corner displacement — exceeds
 //   `max_k1_corner_std_px`; the principal point when σ exceeds `max_principal_point_std_px`
 //   (or k1 is held at 0, which leaves it undefined).
+// A single line of features — every image a row (a strip one feature high) or every image a
+// column — shows the scale along that axis only: the pixels are taken as square and unskewed
+// (um_per_px_y = um_per_px_x, skew 0, in both steps), and a warning says so.
 //
 // Set-up code: allocates; every bad input is an Error naming it.
 #pragma once
