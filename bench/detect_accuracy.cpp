@@ -102,6 +102,15 @@ std::vector<Scene> scenes() {
     out.push_back({"contrast 20 grey", s});
   }
   {
+    // Shading that one global threshold cannot follow (shading.hpp).
+    auto s = base;
+    s.optics.vignetting = 0.6;
+    out.push_back({"vignetting 60 %", s});
+    s.optics.vignetting = 0.3;
+    s.pattern.feature_grey = s.pattern.background_grey + 30.0;
+    out.push_back({"contrast 30 grey, vignetting 30 %", s});
+  }
+  {
     auto s = base;
     s.camera.width_px = 640;
     s.camera.height_px = 480;

@@ -77,7 +77,8 @@ int run_detect(const DetectOptions& o) {
                    "windows): not reported\n";
     }
     const detect::OtsuResult& otsu = workspace.otsu();
-    if (status == detect::DetectStatus::ok && !detect::enough_contrast(otsu, config)) {
+    if (status == detect::DetectStatus::ok && !detect::enough_contrast(otsu, config) &&
+        !workspace.shaded()) {
       char line[200];
       std::snprintf(
           line, sizeof line,
@@ -92,11 +93,13 @@ int run_detect(const DetectOptions& o) {
                        workspace.polarity_used(),
                        {workspace.features().begin(), workspace.features().end()},
                        otsu.contrast(),
-                       otsu.separation()});
+                       otsu.separation(),
+                       workspace.shaded()});
     if (!o.overlay.empty()) {
       const Image overlay =
           detect::draw_overlay(images[i].view(), workspace.threshold(), workspace.polarity_used(),
-                               workspace.features(), workspace.edge_points());
+                               workspace.features(), workspace.edge_points(), 4,
+                               workspace.shaded() ? &workspace.shading() : nullptr);
       if (auto written = io::write_image(o.overlay, overlay.view()); !written) {
         return report("detect", written.error());
       }

@@ -71,6 +71,7 @@ std::string detections_json(std::span<const ImageDetections> images, Method meth
     entry["polarity"] = to_string(image.polarity);
     entry["contrast_grey"] = image.contrast_grey;
     entry["separation"] = finite_or_null(image.separation);
+    entry["shaded"] = image.shaded;
     entry["features"] = nlohmann::ordered_json::array();
     for (std::size_t i = 0; i < image.features.size(); ++i) {
       const Feature& f = image.features[i];

@@ -64,6 +64,7 @@ DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
       lines_(features_.size()),
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
+      shading_(max_width, max_height),
       sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))),
       fitted_(2 * features_.size()) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
@@ -119,18 +120,25 @@ struct FeatureFit {
 
 class EdgeFitter {
  public:
+  // `field`: the shading's levels where the threshold follows it (else nullptr), the image's
+  // pixel (0, 0) at its (x0, y0).
   EdgeFitter(ConstGrayView image, const DetectorConfig& config, const pass::Levels& global,
-             bool brighter, const pass::Scratch& scratch, const PixelLocking& locking) noexcept
+             bool brighter, const pass::Scratch& scratch, const PixelLocking& locking,
+             const ShadingField* field, int x0, int y0) noexcept
       : image_(image),
         global_(global),
+        field_(field),
+        x0_(x0),
+        y0_(y0),
         reach_(border_reach(config)),
         brighter_(brighter),
         scratch_(scratch),
         pass_(image, config.edge_window_px, config.corner_margin_px, scratch, &locking) {}
 
-  // Coarse lines from the level crossings on the central half of each edge.
+  // Coarse lines from the level crossings on the central half of each edge: of the global
+  // mid-level, or the shading's level at the middle of the edge.
   bool coarse(const Box& box, FeatureFit& fit) noexcept {
-    const double level = 0.5 * (global_.substrate + global_.feature);
+    const double mid_level = 0.5 * (global_.substrate + global_.feature);
     const std::size_t stride = scratch_.stride;
     for (int e = 0; e < 4; ++e) {
       const EdgeSide side = kEdges[static_cast<std::size_t>(e)];
@@ -139,6 +147,13 @@ class EdgeFitter {
       const int near = side.along_x ? box.y : box.x;
       const int extent = side.along_x ? box.height : box.width;
       const int from = side.feature_after ? near - 2 : near + extent + 1;
+      double level = mid_level;
+      if (field_ != nullptr) {
+        const double along = origin + 0.5 * (length - 1);
+        const double across = side.feature_after ? near : near + extent - 1;
+        level = side.along_x ? field_->level_at(x0_ + along, y0_ + across)
+                             : field_->level_at(x0_ + across, y0_ + along);
+      }
       const int to = near + extent / 2;
       const int dir = side.feature_after ? 1 : -1;
       double* s = scratch_.s + stride * static_cast<std::size_t>(e);
@@ -199,6 +214,8 @@ class EdgeFitter {
  private:
   ConstGrayView image_;
   pass::Levels global_;
+  const ShadingField* field_;
+  int x0_, y0_;
   int reach_;  // border_reach()
   bool brighter_;
   pass::Scratch scratch_;
@@ -271,9 +288,11 @@ struct DetectorAccess {
     ws.feature_count_ = kept;
   }
 
-  // detect(), with the levels of `levels` (detect_part()) or the image's own (nullptr).
+  // detect(), with the levels of `levels` (detect_part(): the image is its frame's part at
+  // (x0, y0)) or the image's own (nullptr).
   static DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
-                             const DetectorWorkspace* levels, DetectorWorkspace& ws) noexcept;
+                             const DetectorWorkspace* levels, int x0, int y0,
+                             DetectorWorkspace& ws) noexcept;
 
   // Gates the last labelling; returns the number of accepted blobs, marking them in sizes_.
   static int accepted(DetectorWorkspace& ws, const DetectorConfig& c, bool count_only) noexcept {
@@ -336,16 +355,34 @@ struct DetectorAccess {
 
 DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
                     DetectorWorkspace& ws) noexcept {
-  return DetectorAccess::detect(image, config, nullptr, ws);
+  return DetectorAccess::detect(image, config, nullptr, 0, 0, ws);
 }
 
-DetectStatus detect_part(ConstGrayView part, const DetectorConfig& config,
+DetectStatus detect_part(ConstGrayView part, int x0, int y0, const DetectorConfig& config,
                          const DetectorWorkspace& levels, DetectorWorkspace& ws) noexcept {
-  return DetectorAccess::detect(part, config, &levels, ws);
+  return DetectorAccess::detect(part, config, &levels, x0, y0, ws);
 }
+
+namespace {
+
+// A shading field's thresholds for the rows of a part of its frame at (x0, y0).
+class FieldRows final : public RowThresholds {
+ public:
+  FieldRows(const ShadingField& field, int x0, int y0, int width) noexcept
+      : field_(field), x0_(x0), y0_(y0), width_(width) {}
+  void fill(int y, std::uint8_t* out) const noexcept override {
+    field_.row_thresholds(y0_ + y, x0_, width_, out);
+  }
+
+ private:
+  const ShadingField& field_;
+  int x0_, y0_, width_;
+};
+
+}  // namespace
 
 DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& config,
-                                    const DetectorWorkspace* levels,
+                                    const DetectorWorkspace* levels, int x0, int y0,
                                     DetectorWorkspace& ws) noexcept {
   ws.feature_count_ = 0;
   ws.point_count_ = 0;
@@ -358,24 +395,49 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
     return DetectStatus::image_too_large;
   }
   if (levels == nullptr) {
-    compute_histogram(image, config.histogram_row_step, config.histogram_column_step,
-                      ws.histogram_);
+    if (config.method == Method::edge_fit) {
+      ws.shading_.sample(image, config.histogram_row_step, config.histogram_column_step,
+                         ws.histogram_);
+    } else {
+      compute_histogram(image, config.histogram_row_step, config.histogram_column_step,
+                        ws.histogram_);
+    }
     ws.saturated_px_ = static_cast<int>(ws.histogram_[255]) * config.histogram_row_step *
                        config.histogram_column_step;
     ws.otsu_ = otsu_threshold(ws.histogram_);
   } else {
     ws.otsu_ = levels->otsu_;
   }
-  if (!enough_contrast(ws.otsu_, config)) return DetectStatus::ok;
+  // The threshold: the global one, or (edge_fit; the paper thresholds globally, as written) the
+  // shading's.
+  const bool two_classes = enough_contrast(ws.otsu_, config);
+  const ShadingField* field = nullptr;
+  ws.shaded_ = false;
+  if (config.method == Method::edge_fit) {
+    if (levels == nullptr) {
+      ws.shaded_ = ws.shading_.judge(ws.otsu_, two_classes, config.min_contrast_grey,
+                                     config.min_separation);
+      if (ws.shaded_) field = &ws.shading_;
+    } else if (levels->shaded_) {
+      field = &levels->shading_;
+    }
+  }
+  if (!two_classes && field == nullptr) return DetectStatus::ok;
+  if (levels == nullptr) x0 = y0 = 0;
+  const FieldRows field_rows(field != nullptr ? *field : ws.shading_, x0, y0, image.width());
+  const auto label = [&](Polarity p) {
+    return field != nullptr ? label_blobs(image, field_rows, p, ws.labelling_)
+                            : label_blobs(image, ws.otsu_.threshold, p, ws.labelling_);
+  };
 
   DetectStatus status = DetectStatus::ok;
   Polarity polarity = config.polarity == Polarity::dark ? Polarity::dark : Polarity::bright;
   if (levels != nullptr) polarity = levels->polarity_used_;
-  LabelStatus label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);
+  LabelStatus label_status = label(polarity);
   if (levels == nullptr && config.polarity == Polarity::automatic &&
       DetectorAccess::accepted(ws, config, /*count_only=*/true) == 0) {
     polarity = Polarity::dark;
-    label_status = label_blobs(image, ws.otsu_.threshold, polarity, ws.labelling_);
+    label_status = label(polarity);
   }
   ws.polarity_used_ = polarity;
   if (label_status == LabelStatus::too_many_blobs) status = DetectStatus::too_many_blobs;
@@ -388,7 +450,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
                               ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
                               ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
                               ws.d_.data(),       ws.residual_f_.data()};
-  EdgeFitter fitter(image, config, global, bright, scratch, ws.locking_);
+  EdgeFitter fitter(image, config, global, bright, scratch, ws.locking_, field, x0, y0);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;

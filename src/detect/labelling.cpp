@@ -78,6 +78,29 @@ void row_mask(const std::uint8_t* row, int width, int threshold, bool above,
   }
 }
 
+// row_mask() with a threshold per pixel.
+void row_mask_varying(const std::uint8_t* row, const std::uint8_t* thresholds, int width,
+                      bool above, std::uint64_t* bits) noexcept {
+  const int words = (width + 63) / 64;
+  std::memset(bits, 0, static_cast<std::size_t>(words) * sizeof(std::uint64_t));
+  int x = 0;
+#if defined(__SSE2__)
+  const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
+  const auto load = [&bias](const std::uint8_t* p) {
+    return _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)), bias);
+  };
+  for (; x + 16 <= width; x += 16) {
+    const auto m = static_cast<std::uint64_t>(static_cast<unsigned>(
+        _mm_movemask_epi8(_mm_cmpgt_epi8(load(row + x), load(thresholds + x)))));
+    bits[x >> 6] |= (above ? m : ~m & 0xffffu) << (x & 63);
+  }
+#endif
+  for (; x < width; ++x) {
+    const bool fg = above ? row[x] > thresholds[x] : row[x] <= thresholds[x];
+    if (fg) bits[x >> 6] |= std::uint64_t{1} << (x & 63);
+  }
+}
+
 #if defined(KILOSERVO_ROW_MASK_AVX2)
 // Bit j: p[j] > threshold, for 32 pixels (t: the threshold with its sign bit flipped).
 __attribute__((target("avx2"))) inline std::uint64_t above_mask_avx2(const std::uint8_t* p,
@@ -156,12 +179,13 @@ LabellingWorkspace::LabellingWorkspace(int max_width, int max_height, int max_bl
   parent_.resize(max_runs);
   label_.resize(max_runs);
   bits_.resize(2 * (static_cast<std::size_t>(std::max(max_width, 0)) / 64 + 1));
+  thresholds_.resize(static_cast<std::size_t>(std::max(max_width, 0)));
   blobs_.resize(static_cast<std::size_t>(std::max(max_blobs, 0)));
   sides_.resize(blobs_.size());
 }
 
-LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
-                        LabellingWorkspace& ws) noexcept {
+template <class RowMaskOf>
+LabelStatus label_rows(ConstGrayView image, LabellingWorkspace& ws, RowMaskOf mask) noexcept {
   ws.blob_count_ = 0;
   ws.dropped_ = 0;
   if (image.width() > ws.max_width_ || image.height() > ws.max_height_) {
@@ -170,7 +194,6 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   if (image.empty()) return LabelStatus::ok;
   auto* runs = ws.runs_.data();
   std::int32_t* parent = ws.parent_.data();
-  const bool above = polarity != Polarity::dark;
   std::size_t count = 0;
   std::size_t prev_begin = 0;
   std::size_t prev_end = 0;
@@ -179,7 +202,7 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
   std::uint64_t* prev_bits = ws.bits_.data() + words;  // the row above's
   for (int y = 0; y < image.height(); ++y) {
     const std::size_t begin = count;
-    kRowMask(image.row(y), image.width(), threshold, above, bits);
+    mask(y, bits);
     if (y > 0 && std::equal(bits, bits + words, prev_bits)) {
       // The row above's runs again (the inside of rectangles): each touches the one above it
       // and no other (neighbouring runs are a pixel apart at least), so it joins that one's blob.
@@ -271,6 +294,24 @@ LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
     box.height -= box.y;
   }
   return ws.dropped_ == 0 ? LabelStatus::ok : LabelStatus::too_many_blobs;
+}
+
+LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
+                        LabellingWorkspace& ws) noexcept {
+  const bool above = polarity != Polarity::dark;
+  return label_rows(image, ws, [&](int y, std::uint64_t* bits) {
+    kRowMask(image.row(y), image.width(), threshold, above, bits);
+  });
+}
+
+LabelStatus label_blobs(ConstGrayView image, const RowThresholds& thresholds, Polarity polarity,
+                        LabellingWorkspace& ws) noexcept {
+  const bool above = polarity != Polarity::dark;
+  std::uint8_t* row_thresholds = ws.thresholds_.data();
+  return label_rows(image, ws, [&](int y, std::uint64_t* bits) {
+    thresholds.fill(y, row_thresholds);
+    row_mask_varying(image.row(y), row_thresholds, image.width(), above, bits);
+  });
 }
 
 }  // namespace kiloservo::detect

@@ -29,41 +29,50 @@ void compute_histogram(ConstGrayView image, int row_step, int column_step,
   }
 }
 
-OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
-  std::uint64_t total = 0;
-  std::uint64_t total_sum = 0;
-  std::uint64_t total_squares = 0;
-  int lowest = -1;
+HistogramMoments moments_of(const Histogram& histogram) noexcept {
+  HistogramMoments m;
   for (std::size_t g = 0; g < 256; ++g) {
-    total += histogram[g];
-    total_sum += static_cast<std::uint64_t>(g) * histogram[g];
-    total_squares += static_cast<std::uint64_t>(g * g) * histogram[g];
-    if (lowest < 0 && histogram[g] != 0) lowest = static_cast<int>(g);
+    m.add(static_cast<int>(g), histogram[g]);
   }
+  return m;
+}
+
+OtsuResult otsu_threshold(const Histogram& histogram) noexcept {
+  return otsu_threshold(histogram, moments_of(histogram));
+}
+
+OtsuResult otsu_threshold(const Histogram& histogram, const HistogramMoments& moments) noexcept {
+  const std::uint64_t total = moments.count;
+  const std::uint64_t total_sum = moments.sum;
+  const std::uint64_t total_squares = moments.squares;
+  const int lowest = moments.lowest;
+  const int highest = moments.highest;
   OtsuResult result;
   if (total == 0) return result;
   // Between-class variance times total²: (n1·s0 - n0·s1)² / (n0·n1), in exact integers up to
-  // the square (n0, s0: count and grey sum at or below t).
-  double best = -1.0;
+  // the square (n0, s0: count and grey sum at or below t), compared as cross products (no
+  // division). Only the occupied range can split: below it n0 = 0, from its top on n1 = 0.
+  double best_num = -1.0;
+  double best_den = 1.0;
   int best_t = lowest;
   std::uint64_t n0 = 0;
   std::uint64_t s0 = 0;
   std::uint64_t best_n0 = total;
   std::uint64_t best_s0 = total_sum;
-  for (int t = 0; t < 255; ++t) {
+  for (int t = lowest; t < highest; ++t) {
     // An empty bin leaves both classes, and so the variance, as they were: it cannot be a new
     // (strictly larger) maximum.
     if (histogram[static_cast<std::size_t>(t)] == 0) continue;
     n0 += histogram[static_cast<std::size_t>(t)];
     s0 += static_cast<std::uint64_t>(t) * histogram[static_cast<std::size_t>(t)];
     const std::uint64_t n1 = total - n0;
-    if (n0 == 0 || n1 == 0) continue;
     const std::uint64_t s1 = total_sum - s0;
     const double d = static_cast<double>(static_cast<std::int64_t>(n1 * s0) -
                                          static_cast<std::int64_t>(n0 * s1));
-    const double variance = d * d / (static_cast<double>(n0) * static_cast<double>(n1));
-    if (variance > best) {
-      best = variance;
+    const double den = static_cast<double>(n0) * static_cast<double>(n1);
+    if (d * d * best_den > best_num * den) {
+      best_num = d * d;
+      best_den = den;
       best_t = t;
       best_n0 = n0;
       best_s0 = s0;

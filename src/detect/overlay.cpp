@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace kiloservo::detect {
 namespace {
@@ -18,7 +19,7 @@ int scaled(double v, int scale) { return static_cast<int>(std::lround((v + 0.5) 
 
 Image draw_overlay(ConstGrayView image, int threshold, Polarity polarity,
                    std::span<const Feature> features, std::span<const Vec2> edge_points,
-                   int scale) {
+                   int scale, const ShadingField* shading) {
   scale = std::max(scale, 1);
   const int w = image.width() * scale;
   const int h = image.height() * scale;
@@ -26,10 +27,15 @@ Image draw_overlay(ConstGrayView image, int threshold, Polarity polarity,
   Image out(w, 2 * h + gap, 128);
   GrayView view = out.view();
   const bool above = polarity != Polarity::dark;
+  std::vector<std::uint8_t> thresholds(static_cast<std::size_t>(image.width()),
+                                       static_cast<std::uint8_t>(std::clamp(threshold, 0, 255)));
   for (int y = 0; y < h; ++y) {
+    if (shading != nullptr && y % scale == 0) {
+      shading->row_thresholds(y / scale, 0, image.width(), thresholds.data());
+    }
     for (int x = 0; x < w; ++x) {
       const std::uint8_t g = image(x / scale, y / scale);
-      view(x, y) = ((g > threshold) == above) ? 255 : 0;
+      view(x, y) = ((g > thresholds[static_cast<std::size_t>(x / scale)]) == above) ? 255 : 0;
       view(x, y + h + gap) = static_cast<std::uint8_t>(32 + g / 2);  // dimmed: marks stand out
     }
   }

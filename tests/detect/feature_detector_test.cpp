@@ -184,7 +184,10 @@ TEST(FeatureDetector, PaperMethodFindsEveryFeatureToItsPixelAccurateBox) {
 }
 
 TEST(FeatureDetector, AllocatesNothingAfterTheFirstFrame) {
-  auto simulator = sim::CameraSimulator::create(sim::SceneConfig{});
+  sim::SceneConfig shaded;  // a threshold that follows the shading (shading.hpp)
+  shaded.optics.vignetting = 0.6;
+  for (const auto& scene : {sim::SceneConfig{}, shaded}) {
+  auto simulator = sim::CameraSimulator::create(scene);
   ASSERT_TRUE(simulator);
   Image image(simulator->width(), simulator->height());
   for (Method m : {Method::edge_fit, Method::paper}) {
@@ -200,7 +203,9 @@ TEST(FeatureDetector, AllocatesNothingAfterTheFirstFrame) {
       EXPECT_EQ(counter.count(), 0u);
       EXPECT_EQ(status, DetectStatus::ok);
       EXPECT_GE(ws.features().size(), 12u);
+      EXPECT_EQ(ws.shaded(), m == Method::edge_fit && scene.optics.vignetting > 0);
     }
+  }
   }
 }
 
@@ -513,6 +518,51 @@ TEST(FeatureDetector, FindsEveryFeatureOfADimFrame) {
   }
 }
 
+// Shading one global threshold cannot follow: a dim frame shaded 30 % towards its corners, whose
+// global classes overlap (all its features were lost), and 60 % vignetting, whose dimmed features
+// shrank in the thresholded image (centres 1.3 px off, reported as good; some lost).
+TEST(FeatureDetector, FollowsTheShadingWhereOneGlobalThresholdCannot) {
+  sim::SceneConfig dim;
+  dim.pattern.feature_grey = dim.pattern.background_grey + 30.0;
+  dim.optics.vignetting = 0.3;
+  sim::SceneConfig strong;
+  strong.optics.vignetting = 0.6;
+  for (const auto& [name, scene] : {std::pair{"dim", dim}, std::pair{"strong", strong}}) {
+    const Found found = found_inside(scene, 16, [](int k) {
+      return k == 15 ? Vec2{143.0, 175.0} : Vec2{37.0 * k, 19.0 * k};
+    });
+    EXPECT_TRUE(found.missed.empty()) << name << ": the first in frame "
+                                      << (found.missed.empty() ? -1 : found.missed[0]);
+    EXPECT_EQ(found.false_positives, 0) << name;
+    ASSERT_FALSE(found.errors.empty());
+    EXPECT_LT(rms(found.errors), 0.1) << name;
+    EXPECT_LT(*std::max_element(found.errors.begin(), found.errors.end()), 0.25) << name;
+  }
+}
+
+TEST(FeatureDetector, AFrameLitEvenlyEnoughKeepsTheGlobalThreshold) {
+  sim::SceneConfig shaded;
+  shaded.optics.vignetting = 0.6;
+  sim::SceneConfig full_frame;
+  full_frame.camera.width_px = 640;
+  full_frame.camera.height_px = 480;
+  sim::SceneConfig vignetted;  // detect_accuracy's "vignetting 30 %"
+  vignetted.optics.vignetting = 0.3;
+  for (const auto& [scene, expected] :
+       {std::pair{sim::SceneConfig{}, false}, std::pair{full_frame, false},
+        std::pair{vignetted, false}, std::pair{shaded, true}}) {
+    const Rendered r = render(scene, {41.0, 13.0});
+    const DetectorConfig config;
+    DetectorWorkspace ws(config, r.image.width(), r.image.height());
+    ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+    EXPECT_EQ(ws.shaded(), expected) << "vignetting " << scene.optics.vignetting;
+    // The paper's method thresholds globally, as written.
+    DetectorWorkspace paper(with_method(Method::paper), r.image.width(), r.image.height());
+    ASSERT_EQ(detect(r.image.view(), with_method(Method::paper), paper), DetectStatus::ok);
+    EXPECT_FALSE(paper.shaded());
+  }
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by
@@ -594,7 +644,7 @@ TEST(FeatureDetector, DetectPartThresholdsAPartAsTheWholeFrame) {
     const int x1 = std::min(f.box.x + f.box.width + 9, r.image.width());
     const int y1 = std::min(f.box.y + f.box.height + 9, r.image.height());
     const ConstGrayView view = ConstGrayView(r.image.view()).sub(x0, y0, x1 - x0, y1 - y0);
-    ASSERT_EQ(detect_part(view, config, whole, part), DetectStatus::ok);
+    ASSERT_EQ(detect_part(view, x0, y0, config, whole, part), DetectStatus::ok);
     EXPECT_EQ(part.threshold(), whole.threshold());
     ASSERT_EQ(part.features().size(), 1u)
         << "the feature at " << f.centre_px.x << ", " << f.centre_px.y;

@@ -20,6 +20,7 @@ struct ImageDetections {
   std::vector<Feature> features;
   double contrast_grey = 0.0;  // OtsuResult::contrast()
   double separation = 0.0;     // OtsuResult::separation()
+  bool shaded = false;         // DetectorWorkspace::shaded(): the threshold followed the shading
 };
 
 std::string detections_csv(std::span<const ImageDetections> images);

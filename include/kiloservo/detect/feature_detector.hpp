@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
 // FeatureDetector: the sub-pixel centres of the complete rectangular features in one frame.
 //
-// Stages: Otsu threshold (otsu.hpp) → run-based labelling (labelling.hpp) → gates (incomplete,
+// Stages: Otsu threshold (otsu.hpp; edge_fit: one that follows the shading where the frame needs
+// it, shading.hpp) → run-based labelling (labelling.hpp) → gates (incomplete,
 // noise, dust, merged) → a centre per accepted blob, by one of two methods:
 //   paper     section 3.2 of the paper, as written (paper_centre.hpp);
 //   edge_fit  sub-pixel edge points along the straight length of all four edges (corners
@@ -32,6 +33,7 @@
 #include "kiloservo/detect/labelling.hpp"
 #include "kiloservo/detect/otsu.hpp"
 #include "kiloservo/detect/pixel_locking.hpp"
+#include "kiloservo/detect/shading.hpp"
 
 namespace kiloservo::detect {
 
@@ -124,6 +126,9 @@ class DetectorWorkspace {
   // The last frame's Otsu split: class means and their separation (enough_contrast()).
   [[nodiscard]] const OtsuResult& otsu() const noexcept { return otsu_; }
   [[nodiscard]] Polarity polarity_used() const noexcept { return polarity_used_; }
+  // edge_fit: whether the last frame's threshold followed its shading (shading.hpp), and the field.
+  [[nodiscard]] bool shaded() const noexcept { return shaded_; }
+  [[nodiscard]] const ShadingField& shading() const noexcept { return shading_; }
   [[nodiscard]] const LabellingWorkspace& labelling() const noexcept { return labelling_; }
   // Counters of the last frame.
   [[nodiscard]] int rejected_incomplete() const noexcept { return rejected_incomplete_; }
@@ -140,6 +145,8 @@ class DetectorWorkspace {
   PixelLocking locking_;
   Histogram histogram_{};
   OtsuResult otsu_;
+  ShadingField shading_;
+  bool shaded_ = false;
   Polarity polarity_used_ = Polarity::bright;
   std::vector<Feature> features_;
   std::vector<std::array<EdgeLine, 4>> lines_;
@@ -164,10 +171,11 @@ DetectStatus detect(ConstGrayView image, const DetectorConfig& config,
                     DetectorWorkspace& workspace) noexcept;
 
 // detect() in a part of a frame with the grey levels of an earlier detection of a whole frame
-// (`levels`: its Otsu threshold, class means and polarity) instead of the part's own histogram,
-// so that a feature in the part is thresholded as in the whole frame. `workspace` gives the
-// results; it may be sized for the part only.
-DetectStatus detect_part(ConstGrayView part, const DetectorConfig& config,
+// (`levels`: its Otsu threshold, class means, shading and polarity) instead of the part's own
+// histogram, so that a feature in the part is thresholded as in the whole frame; the part's
+// pixel (0, 0) is the frame's (x0, y0). `workspace` gives the results (in the part's pixels); it
+// may be sized for the part only.
+DetectStatus detect_part(ConstGrayView part, int x0, int y0, const DetectorConfig& config,
                          const DetectorWorkspace& levels, DetectorWorkspace& workspace) noexcept;
 
 }  // namespace kiloservo::detect

@@ -51,6 +51,8 @@ enum class LabelStatus {
   too_many_blobs,   // more blobs than the workspace holds: the first ones are kept
 };
 
+class RowThresholds;
+
 class LabellingWorkspace {
  public:
   LabellingWorkspace() = default;
@@ -70,14 +72,18 @@ class LabellingWorkspace {
     int x1;  // inclusive
     int y;
   };
-  friend LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
-                                 LabellingWorkspace& workspace) noexcept;
+  template <class RowMaskOf>
+  friend LabelStatus label_rows(ConstGrayView image, LabellingWorkspace& workspace,
+                                RowMaskOf mask) noexcept;
+  friend LabelStatus label_blobs(ConstGrayView image, const RowThresholds& thresholds,
+                                 Polarity polarity, LabellingWorkspace& workspace) noexcept;
   int max_width_ = 0;
   int max_height_ = 0;
   std::vector<Run> runs_;
   std::vector<std::int32_t> parent_;  // union-find over the runs
   std::vector<std::int32_t> label_;   // each run's blob index (-1: dropped)
   std::vector<std::uint64_t> bits_;   // two rows' foreground masks (this one and the one above)
+  std::vector<std::uint8_t> thresholds_;  // a row's, with RowThresholds
   std::vector<Blob> blobs_;
   // Per blob while labelling: the last row with a pixel in the first and in the last column, and
   // the lengths of those lines so far.
@@ -91,6 +97,19 @@ class LabellingWorkspace {
 
 // Labels the pixels on `polarity`'s side of `threshold` (bright or dark; automatic = bright).
 LabelStatus label_blobs(ConstGrayView image, int threshold, Polarity polarity,
+                        LabellingWorkspace& workspace) noexcept;
+
+// label_blobs() with a threshold per pixel, given row by row: fill(y, out) writes row y's, one per
+// pixel of the image's width (a threshold that follows the shading: shading.hpp).
+class RowThresholds {
+ public:
+  virtual void fill(int y, std::uint8_t* out) const noexcept = 0;
+
+ protected:
+  ~RowThresholds() = default;
+};
+
+LabelStatus label_blobs(ConstGrayView image, const RowThresholds& thresholds, Polarity polarity,
                         LabellingWorkspace& workspace) noexcept;
 
 }  // namespace kiloservo::detect

@@ -46,4 +46,25 @@ struct OtsuResult {
 
 OtsuResult otsu_threshold(const Histogram& histogram) noexcept;
 
+// A histogram's count, grey sum and sum of squares, and its occupied range (lowest and highest
+// grey counted; -1 for none): what otsu_threshold() first computes, for a caller that has them.
+struct HistogramMoments {
+  std::uint64_t count = 0;
+  std::uint64_t sum = 0;
+  std::uint64_t squares = 0;
+  int lowest = -1;
+  int highest = -1;
+  void add(int grey, std::uint32_t n) noexcept {
+    count += n;
+    sum += static_cast<std::uint64_t>(grey) * n;
+    squares += static_cast<std::uint64_t>(grey * grey) * n;
+    if (n != 0) {
+      if (lowest < 0) lowest = grey;
+      highest = grey;
+    }
+  }
+};
+HistogramMoments moments_of(const Histogram& histogram) noexcept;
+OtsuResult otsu_threshold(const Histogram& histogram, const HistogramMoments& moments) noexcept;
+
 }  // namespace kiloservo::detect

@@ -15,8 +15,10 @@
 
 namespace kiloservo::detect {
 
+// `shading`: where the detection's threshold followed the shading (DetectorWorkspace::shaded()),
+// its thresholds instead of `threshold`.
 Image draw_overlay(ConstGrayView image, int threshold, Polarity polarity,
                    std::span<const Feature> features, std::span<const Vec2> edge_points,
-                   int scale = 4);
+                   int scale = 4, const ShadingField* shading = nullptr);
 
 }  // namespace kiloservo::detect
