@@ -76,6 +76,10 @@ void ShadingField::sample(ConstGrayView image, int row_step, int column_step,
       }
     }
   }
+  // At most this many samples in a tile (its columns and rows, each sampled every step).
+  const std::int64_t tile_samples =
+      (static_cast<std::int64_t>(width_ / tiles_x_ + 1) / step + 1) *
+      ((height_ / tiles_y_ + 1) / row_step + 1);
   for (std::size_t t = 0; t < tiles; ++t) {
     Histogram& h = counts_[2 * t];
     const Histogram& other = counts_[2 * t + 1];
@@ -83,13 +87,25 @@ void ShadingField::sample(ConstGrayView image, int row_step, int column_step,
     std::size_t lo = 0, hi = 256;
     while (lo < hi && (h[lo] | other[lo]) == 0) ++lo;
     while (hi > lo && (h[hi - 1] | other[hi - 1]) == 0) --hi;
-    HistogramMoments& m = moments_[t];
-    m = {};
-    for (std::size_t g = lo; g < hi; ++g) {
-      const std::uint32_t n = h[g] + other[g];
-      h[g] = n;
-      global[g] += n;
-      m.add(static_cast<int>(g), n);
+    const auto add = [&]<class Sum>(Sum) {
+      Sum count = 0, sum = 0, squares = 0;
+      for (std::size_t g = lo; g < hi; ++g) {
+        const std::uint32_t n = h[g] + other[g];
+        const auto v = static_cast<Sum>(g);
+        h[g] = n;
+        global[g] += n;
+        count += n;
+        sum += v * n;
+        squares += v * v * n;
+      }
+      moments_[t] = {count, sum, squares, lo < hi ? static_cast<int>(lo) : -1,
+                     lo < hi ? static_cast<int>(hi) - 1 : -1};
+    };
+    // In 32 bits where a tile's sums fit (fewer than 65,536 samples: g²·n < 2^32).
+    if (tile_samples < 65536) {
+      add(std::uint32_t{});
+    } else {
+      add(std::uint64_t{});
     }
   }
 }
