@@ -96,10 +96,9 @@ int run_detect(const DetectOptions& o) {
                        otsu.separation(),
                        workspace.shaded()});
     if (!o.overlay.empty()) {
-      const Image overlay =
-          detect::draw_overlay(images[i].view(), workspace.threshold(), workspace.polarity_used(),
-                               workspace.features(), workspace.edge_points(), 4,
-                               workspace.shaded() ? &workspace.shading() : nullptr);
+      const Image overlay = detect::draw_overlay(
+          images[i].view(), workspace.threshold(), workspace.polarity_used(), workspace.features(),
+          workspace.edge_points(), 4, workspace.shaded() ? &workspace.shading() : nullptr);
       if (auto written = io::write_image(o.overlay, overlay.view()); !written) {
         return report("detect", written.error());
       }

@@ -253,7 +253,7 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   Error errors;
   Problem problem;
   CalibrationResult result;
-  std::vector<Vec2> sizes;  // feature sizes (px), for the edge-fit centre
+  std::vector<Vec2> sizes;              // feature sizes (px), for the edge-fit centre
   bool seen_x = false, seen_y = false;  // the lattice's axes, in any image
   for (std::size_t v = 0; v < views.size(); ++v) {
     auto indexed =
@@ -428,8 +428,12 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   out.k1 = fit.p[kK1];
   out.principal_point_px = {fit.p[kCx], fit.p[kCy]};
   out.distortion_radius_px = radius;
-  result.std = {fit.std[kSx],          fit.std[line ? kSx : kSy], fit.std[kTheta] * kDeg,
-                fit.std[kSkew] * kDeg, fit.std[kK1], fit.std[kCx],
+  result.std = {fit.std[kSx],
+                fit.std[line ? kSx : kSy],
+                fit.std[kTheta] * kDeg,
+                fit.std[kSkew] * kDeg,
+                fit.std[kK1],
+                fit.std[kCx],
                 fit.std[kCy]};
   for (Eigen::Index v = 0; v < k_views; ++v) {
     result.translations_um.push_back({fit.p[kCamera + 2 * v], fit.p[kCamera + 2 * v + 1]});

@@ -415,8 +415,8 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
   ws.shaded_ = false;
   if (config.method == Method::edge_fit) {
     if (levels == nullptr) {
-      ws.shaded_ = ws.shading_.judge(ws.otsu_, two_classes, config.min_contrast_grey,
-                                     config.min_separation);
+      ws.shaded_ =
+          ws.shading_.judge(ws.otsu_, two_classes, config.min_contrast_grey, config.min_separation);
       if (ws.shaded_) field = &ws.shading_;
     } else if (levels->shaded_) {
       field = &levels->shading_;

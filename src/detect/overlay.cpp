@@ -18,8 +18,8 @@ int scaled(double v, int scale) { return static_cast<int>(std::lround((v + 0.5) 
 }  // namespace
 
 Image draw_overlay(ConstGrayView image, int threshold, Polarity polarity,
-                   std::span<const Feature> features, std::span<const Vec2> edge_points,
-                   int scale, const ShadingField* shading) {
+                   std::span<const Feature> features, std::span<const Vec2> edge_points, int scale,
+                   const ShadingField* shading) {
   scale = std::max(scale, 1);
   const int w = image.width() * scale;
   const int h = image.height() * scale;

@@ -77,9 +77,8 @@ void ShadingField::sample(ConstGrayView image, int row_step, int column_step,
     }
   }
   // At most this many samples in a tile (its columns and rows, each sampled every step).
-  const std::int64_t tile_samples =
-      (static_cast<std::int64_t>(width_ / tiles_x_ + 1) / step + 1) *
-      ((height_ / tiles_y_ + 1) / row_step + 1);
+  const std::int64_t tile_samples = (static_cast<std::int64_t>(width_ / tiles_x_ + 1) / step + 1) *
+                                    ((height_ / tiles_y_ + 1) / row_step + 1);
   for (std::size_t t = 0; t < tiles; ++t) {
     Histogram& h = counts_[2 * t];
     const Histogram& other = counts_[2 * t + 1];
@@ -119,9 +118,9 @@ bool ShadingField::judge(const OtsuResult& global, bool global_two_classes,
   for (std::size_t t = 0; t < tiles; ++t) {
     const OtsuResult r = otsu_threshold(counts_[2 * t], moments_[t]);
     const double total = static_cast<double>(r.count_below + r.count_above);
-    const bool two = r.contrast() >= min_contrast_grey && r.separation() >= min_separation &&
-                     static_cast<double>(std::min(r.count_below, r.count_above)) >=
-                         kMinClassShare * total;
+    const bool two =
+        r.contrast() >= min_contrast_grey && r.separation() >= min_separation &&
+        static_cast<double>(std::min(r.count_below, r.count_above)) >= kMinClassShare * total;
     known_[t] = two ? 1 : 0;
     classes_[t] = {r.mean_below, r.mean_above};
     measured_ += two ? 1 : 0;
@@ -174,8 +173,8 @@ bool ShadingField::judge(const OtsuResult& global, bool global_two_classes,
     shaded_ = outside(0.0, y) || outside(right, y);
     for (int i = 0; i < tiles_x_ && !shaded_; ++i) {
       const double x = tile_centre_x(i);
-      shaded_ = outside(x, y) || (j == 0 && outside(x, 0.0)) ||
-                (j == tiles_y_ - 1 && outside(x, bottom));
+      shaded_ =
+          outside(x, y) || (j == 0 && outside(x, 0.0)) || (j == tiles_y_ - 1 && outside(x, bottom));
     }
   }
   shaded_ = shaded_ || outside(0.0, 0.0) || outside(right, 0.0) || outside(0.0, bottom) ||

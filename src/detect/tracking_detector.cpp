@@ -332,7 +332,8 @@ struct TrackingAccess {
     const Entry missing = well_inside ? Entry::full : Entry::not_yet;
     if (w < 3 || h < 3) return missing;
     const ConstGrayView view = image.sub(x0, y0, w, h);
-    if (detect_part(view, x0, y0, config.detector, ws.full_, ws.enter_) != DetectStatus::ok) return missing;
+    if (detect_part(view, x0, y0, config.detector, ws.full_, ws.enter_) != DetectStatus::ok)
+      return missing;
     const auto features = ws.enter_.features();
     const auto lines = ws.enter_.edge_lines();
     const Vec2 offset{static_cast<double>(x0), static_cast<double>(y0)};

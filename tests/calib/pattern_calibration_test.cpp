@@ -129,11 +129,18 @@ struct LineCase {
 };
 
 TEST(PatternCalibration, ASingleRowOrColumnIsCalibratedWithSquarePixelsAndSaysSo) {
-  const LineCase cases[] = {
-      {"row", 619, 45, {{0, 45}, {53, 55}, {-91, 62}}, "um_per_px_y and skew_deg are not "
-                                                       "observable from a single row"},
-      {"column", 110, 480, {{90, 0}, {130, 37}, {110, -61}}, "um_per_px_x and skew_deg are not "
-                                                        "observable from a single column"}};
+  const LineCase cases[] = {{"row",
+                             619,
+                             45,
+                             {{0, 45}, {53, 55}, {-91, 62}},
+                             "um_per_px_y and skew_deg are not "
+                             "observable from a single row"},
+                            {"column",
+                             110,
+                             480,
+                             {{90, 0}, {130, 37}, {110, -61}},
+                             "um_per_px_x and skew_deg are not "
+                             "observable from a single column"}};
   for (const LineCase& c : cases) {
     SCOPED_TRACE(c.name);
     sim::SceneConfig scene;

@@ -187,25 +187,25 @@ TEST(FeatureDetector, AllocatesNothingAfterTheFirstFrame) {
   sim::SceneConfig shaded;  // a threshold that follows the shading (shading.hpp)
   shaded.optics.vignetting = 0.6;
   for (const auto& scene : {sim::SceneConfig{}, shaded}) {
-  auto simulator = sim::CameraSimulator::create(scene);
-  ASSERT_TRUE(simulator);
-  Image image(simulator->width(), simulator->height());
-  for (Method m : {Method::edge_fit, Method::paper}) {
-    const DetectorConfig config = with_method(m);
-    DetectorWorkspace ws(config, image.width(), image.height());
-    (void)simulator->render({}, {}, 0, image.view());
-    (void)detect(image.view(), config, ws);
-    for (int frame = 1; frame < 5; ++frame) {
-      (void)simulator->render({3.0 * frame, 1.0 * frame}, {}, static_cast<std::uint64_t>(frame),
-                              image.view());
-      testing::AllocationCounter counter;
-      const DetectStatus status = detect(image.view(), config, ws);
-      EXPECT_EQ(counter.count(), 0u);
-      EXPECT_EQ(status, DetectStatus::ok);
-      EXPECT_GE(ws.features().size(), 12u);
-      EXPECT_EQ(ws.shaded(), m == Method::edge_fit && scene.optics.vignetting > 0);
+    auto simulator = sim::CameraSimulator::create(scene);
+    ASSERT_TRUE(simulator);
+    Image image(simulator->width(), simulator->height());
+    for (Method m : {Method::edge_fit, Method::paper}) {
+      const DetectorConfig config = with_method(m);
+      DetectorWorkspace ws(config, image.width(), image.height());
+      (void)simulator->render({}, {}, 0, image.view());
+      (void)detect(image.view(), config, ws);
+      for (int frame = 1; frame < 5; ++frame) {
+        (void)simulator->render({3.0 * frame, 1.0 * frame}, {}, static_cast<std::uint64_t>(frame),
+                                image.view());
+        testing::AllocationCounter counter;
+        const DetectStatus status = detect(image.view(), config, ws);
+        EXPECT_EQ(counter.count(), 0u);
+        EXPECT_EQ(status, DetectStatus::ok);
+        EXPECT_GE(ws.features().size(), 12u);
+        EXPECT_EQ(ws.shaded(), m == Method::edge_fit && scene.optics.vignetting > 0);
+      }
     }
-  }
   }
 }
 
@@ -531,8 +531,8 @@ TEST(FeatureDetector, FollowsTheShadingWhereOneGlobalThresholdCannot) {
     const Found found = found_inside(scene, 16, [](int k) {
       return k == 15 ? Vec2{143.0, 175.0} : Vec2{37.0 * k, 19.0 * k};
     });
-    EXPECT_TRUE(found.missed.empty()) << name << ": the first in frame "
-                                      << (found.missed.empty() ? -1 : found.missed[0]);
+    EXPECT_TRUE(found.missed.empty())
+        << name << ": the first in frame " << (found.missed.empty() ? -1 : found.missed[0]);
     EXPECT_EQ(found.false_positives, 0) << name;
     ASSERT_FALSE(found.errors.empty());
     EXPECT_LT(rms(found.errors), 0.1) << name;

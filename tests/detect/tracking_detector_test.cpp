@@ -54,7 +54,7 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
         const bool at_border = b.x <= 2 || b.y <= 2 || b.x + b.width >= image.width() - 3 ||
                                b.y + b.height >= image.height() - 3;
         ASSERT_TRUE(border_extras && at_border)
-            << "frame " << k << ": a tracked feature the full detection lacks" << f.centre_px.x << "," << f.centre_px.y << " shaded " << full.shaded() << " n " << full.features().size() << " tracked n " << ws.features().size();
+            << "frame " << k << ": a tracked feature the full detection lacks";
         continue;
       }
       sum_sq += best * best;

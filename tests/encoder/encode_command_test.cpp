@@ -88,9 +88,9 @@ TEST_F(EncodeCommand, AStripOfOneRowCalibratesWithAWarningAndEncodes) {
   std::string images;
   for (int k = 0; k < 4; ++k) {
     const std::string image = path("row" + std::to_string(k) + ".png");
-    const Outcome r = run("render --config " + path("row.toml") + " --x-um " +
-                          std::to_string(20 * k) + " --y-um 60 --vx-um-s 20000 --frame " +
-                          std::to_string(k) + " --out " + image);
+    const Outcome r =
+        run("render --config " + path("row.toml") + " --x-um " + std::to_string(20 * k) +
+            " --y-um 60 --vx-um-s 20000 --frame " + std::to_string(k) + " --out " + image);
     ASSERT_EQ(r.status, 0) << r.err;
     images += " " + image;
   }

@@ -53,7 +53,8 @@ struct DetectorConfig {
   // features 20 and 10 grey above the substrate at noise σ 2 7.2 and 4.5 (`detect --format
   // json`). A unimodal sample can pass (a narrow peak with a long thin tail): the gates after
   // it still hold. The floor in grey levels is for nearly noise-free frames, where 8-bit steps
-  // are all there is.
+  // are all there is. edge_fit: or if a tile of the frame has two classes so apart, in a frame
+  // whose shading spreads the global ones until they overlap (shading.hpp).
   double min_contrast_grey = 4;
   double min_separation = 4;
   // Gates on the thresholded blobs (features touching the border are always rejected).

@@ -80,9 +80,9 @@ class LabellingWorkspace {
   int max_width_ = 0;
   int max_height_ = 0;
   std::vector<Run> runs_;
-  std::vector<std::int32_t> parent_;  // union-find over the runs
-  std::vector<std::int32_t> label_;   // each run's blob index (-1: dropped)
-  std::vector<std::uint64_t> bits_;   // two rows' foreground masks (this one and the one above)
+  std::vector<std::int32_t> parent_;      // union-find over the runs
+  std::vector<std::int32_t> label_;       // each run's blob index (-1: dropped)
+  std::vector<std::uint64_t> bits_;       // two rows' foreground masks (this one and the one above)
   std::vector<std::uint8_t> thresholds_;  // a row's, with RowThresholds
   std::vector<Blob> blobs_;
   // Per blob while labelling: the last row with a pixel in the first and in the last column, and

@@ -1,31 +1,34 @@
 // SPDX-License-Identifier: MIT
 // A grey threshold that follows the shading of a frame where Otsu's one global threshold cannot.
 //
-// Vignetting or uneven light dims a frame towards its edges. Where it dims the features below
-// the global threshold they are lost (features 30 grey over the substrate, 30 % vignetting: 14 of
-// 77 lost at the corners); where it dims them to near the threshold their blobs shrink and the
-// coarse edges, found at the global mid-level, lie pixels off (60 % vignetting: centres 1.3 px
-// off, reported as good).
+// Vignetting or uneven light dims a frame towards its edges. Dimmed enough, the global classes
+// overlap and the frame was refused whole (features 30 grey over the substrate, 30 % vignetting:
+// the classes 3.9 of their pooled deviation apart, the tiles' 6 to 11), or the features dimmed
+// near the threshold shrank in the thresholded image and their coarse edges, found at the global
+// mid-level, lay pixels off (60 % vignetting: centres 1.3 px off, reported as good; some lost).
 //
-// So the frame is cut into tiles of at least 128 px (at most 8 × 8), and each tile's histogram,
-// from the global histogram's samples, gets Otsu's split. (In full greys: coarser bins shrink a
-// class's spread, and pure noise in bins of 4 grey passes the separation of two classes.)
-// A tile whose two classes are as far apart as a frame's must be (DetectorConfig::
-// min_contrast_grey, min_separation), each class at least 5 % of its samples, has a level: the
-// midpoint of its two class means. The frame is shaded when the global threshold lies outside
-// the middle half of some such tile's two means, or when the global split has not two classes
-// but some tile has (features 30 grey over the substrate, 30 % vignetting: the shading spreads
-// the classes to 3.9 of their pooled deviation, the tiles' 6 to 11); then the threshold is the
-// tiles' levels,
-// bilinear between the tiles' centres (held beyond the outer ones), a tile without two classes
-// (substrate only, features only) taking the mean of its measured neighbours', out to the
-// nearest. An evenly lit frame is not shaded and is detected as before with the global threshold.
+// So the frame is cut into square tiles of at least 64 px, at most 16 of them (the default strip:
+// 9 × 1; 640 × 480: 4 × 3), and each tile's histogram, of the global histogram's samples, gets
+// Otsu's split. (In full greys: coarser bins shrink a class's spread, and pure noise in bins of 4
+// grey passes for two classes.) A tile whose two classes are as far apart as a frame's must be
+// (DetectorConfig::min_contrast_grey, min_separation), each at least 5 % of its samples, has their
+// means; a tile without (substrate only, features only, or a tile so shaded that its classes
+// overlap) takes the mean of its measured neighbours', out to the nearest. Between the tiles'
+// centres the means are bilinear, beyond the outer ones extrapolated linearly to the border.
+//
+// The frame is shaded when the global threshold leaves the middle half of the two means at a
+// tile's centre or, extrapolated, along the border or at a corner — or when the global split has
+// not two classes but some tile has. Then the threshold is the midpoint of the two means, the
+// level; else the frame is detected as before with the global threshold. (The extrapolation is
+// linear, the fall-off of vignetting quadratic: at a 640 × 480 frame's corners with 60 %
+// vignetting the level is 20 grey above the middle of the two, still between them.)
 //
 // The threshold is the level, rounded down, at the middle of blocks of 16 columns by 4 rows,
-// tabled once per frame: a row's thresholds are a copy of 16-byte runs.
+// tabled once per shaded frame: a row's thresholds are a copy of 16-byte runs.
 //
-// The tiles' histograms are the global histogram's samples, so the frame's histogram is their
-// sum: what the field adds to a frame is the tiles' splits (a few µs: detect_benchmark).
+// The tiles' histograms are the global histogram's samples and the frame's histogram their sum:
+// what the tiles add to every frame is their splits (detect_benchmark: 3 µs of the default
+// frame's 40, 2 % of a 2048 × 2048 frame's).
 //
 // Real-time contract: the constructor allocates for the largest frame; sample(), judge() and the
 // lookups are noexcept and allocate nothing; sample() takes time linear in the pixels sampled.
@@ -41,10 +44,10 @@ namespace kiloservo::detect {
 
 class ShadingField {
  public:
-  static constexpr int kTilePx = 64;      // at least
-  static constexpr int kMaxTiles = 16;    // in all
-  static constexpr int kBlockPx = 16;     // columns of one threshold
-  static constexpr int kBandPx = 4;       // rows of one threshold
+  static constexpr int kTilePx = 64;    // at least, square
+  static constexpr int kMaxTiles = 16;  // in all
+  static constexpr int kBlockPx = 16;   // columns of one threshold
+  static constexpr int kBandPx = 4;     // rows of one threshold
   static constexpr double kMinClassShare = 0.05;
 
   ShadingField() = default;
@@ -97,10 +100,10 @@ class ShadingField {
   int tiles_y_ = 1;
   int measured_ = 0;
   bool shaded_ = false;
-  std::vector<Histogram> counts_;  // per tile, row-major: its histogram, and a second table
+  std::vector<Histogram> counts_;          // per tile, row-major: its histogram, and a second table
   std::vector<HistogramMoments> moments_;  // per tile
-  std::vector<Classes> classes_;      // per tile
-  std::vector<std::uint8_t> known_;  // per tile: classes set
+  std::vector<Classes> classes_;           // per tile
+  std::vector<std::uint8_t> known_;        // per tile: classes set
   std::vector<std::uint8_t> next_known_;
   std::vector<Classes> next_classes_;
   std::vector<std::uint8_t> table_;  // per band of kBandPx rows, per block of kBlockPx columns
