@@ -47,11 +47,12 @@ void ShadingField::sample(ConstGrayView image, int row_step, int column_step,
                                std::sqrt(static_cast<double>(width_) * height_ / kMaxTiles));
   tiles_x_ = std::clamp(static_cast<int>(width_ / side), 1, kMaxTiles);
   tiles_y_ = std::clamp(static_cast<int>(height_ / side), 1, kMaxTiles / tiles_x_);
-  global.fill(0);
-  if (width_ > max_width_ || height_ > max_height_) {
+  if (width_ > max_width_ || height_ > max_height_) {  // no tiles: the frame's histogram only
     tiles_x_ = tiles_y_ = 0;
+    compute_histogram(image, row_step, column_step, global);
     return;
   }
+  global.fill(0);
   const auto tiles = static_cast<std::size_t>(tiles_x_ * tiles_y_);
   for (std::size_t t = 0; t < 2 * tiles; ++t) counts_[t].fill(0);
   // compute_histogram()'s samples, each into its tile's two tables in turn (two tables break
