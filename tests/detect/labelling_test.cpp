@@ -200,5 +200,51 @@ TEST(Labelling, MatchesAFloodFillOnRandomImagesOfEveryWidthClass) {
   }
 }
 
+// Thresholds that vary along and across the rows.
+class Pattern final : public RowThresholds {
+ public:
+  explicit Pattern(int width) : width_(width) {}
+  void fill(int y, std::uint8_t* out) const noexcept override {
+    for (int x = 0; x < width_; ++x) out[x] = static_cast<std::uint8_t>(at(x, y));
+  }
+  [[nodiscard]] static int at(int x, int y) { return (x * 37 + y * 101) % 256; }
+
+ private:
+  int width_;
+};
+
+TEST(Labelling, AThresholdPerPixelLabelsAsTheImageThresholdedPixelByPixel) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> grey(0, 255);
+  for (const int width : {1, 15, 16, 17, 63, 64, 65, 129, 619}) {
+    const int height = 12;
+    Image image(width, height);
+    Image binary(width, height);  // g > threshold as 200, else 30
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const int g = grey(rng);
+        image.view()(x, y) = static_cast<std::uint8_t>(g);
+        binary.view()(x, y) = g > Pattern::at(x, y) ? 200 : 30;
+      }
+    }
+    for (const bool bright : {true, false}) {
+      LabellingWorkspace ws(width, height, 100000);
+      const Polarity polarity = bright ? Polarity::bright : Polarity::dark;
+      ASSERT_EQ(label_blobs(image.view(), Pattern(width), polarity, ws), LabelStatus::ok);
+      const std::vector<Blob> expected = flood_fill_blobs(binary.view(), 100, bright);
+      const auto blobs = ws.blobs();
+      ASSERT_EQ(blobs.size(), expected.size()) << "width " << width;
+      for (std::size_t i = 0; i < expected.size(); ++i) {
+        const std::string where = "width " + std::to_string(width) + ", blob " + std::to_string(i) +
+                                  (bright ? ", bright" : ", dark");
+        EXPECT_EQ(blobs[i].box.x, expected[i].box.x) << where;
+        EXPECT_EQ(blobs[i].box.y, expected[i].box.y) << where;
+        EXPECT_EQ(blobs[i].box.width, expected[i].box.width) << where;
+        EXPECT_EQ(blobs[i].area_px, expected[i].area_px) << where;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace kiloservo::detect
