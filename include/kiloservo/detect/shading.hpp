@@ -27,8 +27,8 @@
 // tabled once per shaded frame: a row's thresholds are a copy of 16-byte runs.
 //
 // The tiles' histograms are the global histogram's samples and the frame's histogram their sum:
-// what the tiles add to every frame is their splits (detect_benchmark: 3 µs of the default
-// frame's 40, 2 % of a 2048 × 2048 frame's).
+// what the tiles add to every frame is their splits (detect_benchmark: 4 µs of the default
+// frame's 40, 6 % of a 640 × 480 frame's, 3 % of a 2048 × 2048 frame's).
 //
 // Real-time contract: the constructor allocates for the largest frame; sample(), judge() and the
 // lookups are noexcept and allocate nothing; sample() takes time linear in the pixels sampled.
