@@ -86,6 +86,20 @@ TEST_F(DetectCommand, JsonGivesEachFeaturesBlur) {
   EXPECT_EQ(found, 16u);
 }
 
+TEST_F(DetectCommand, JsonSaysWhetherTheThresholdFollowedTheShading) {
+  const std::string even = (dir_ / "even.png").string();
+  const std::string shaded = (dir_ / "shaded.png").string();
+  const std::string config = (dir_ / "shaded.toml").string();
+  std::ofstream(config) << "[optics]\nvignetting = 0.6\n";
+  ASSERT_EQ(run("render --out " + even).status, 0);
+  ASSERT_EQ(run("render --config " + config + " --out " + shaded).status, 0);
+  for (const auto& [image, expected] : {std::pair{even, "false"}, std::pair{shaded, "true"}}) {
+    const CommandResult r = run("detect " + image + " --format json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find(std::string("\"shaded\": ") + expected), std::string::npos) << r.out;
+  }
+}
+
 TEST_F(DetectCommand, RejectsANonImageFileWithOneLineAndExitTwo) {
   const fs::path bogus = dir_ / "notes.png";
   std::ofstream(bogus) << "not an image\n";
