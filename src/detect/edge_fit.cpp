@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "kiloservo/core/kth_smallest.hpp"
+
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -170,9 +172,8 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
         m += inlier[i];
       }
     }
-    auto middle = scratch.begin() + static_cast<std::ptrdiff_t>(m / 2);
-    std::nth_element(scratch.begin(), middle, scratch.begin() + static_cast<std::ptrdiff_t>(m));
-    const double gate = std::max(k * *middle, options.min_tolerance_px);
+    const double median = kth_smallest(scratch.first(m), m / 2);
+    const double gate = std::max(k * median, options.min_tolerance_px);
     bool changed = false;
     for (std::size_t i = 0; i < size; ++i) {
       const std::uint8_t keep = std::abs(t[i] - line.at(s[i])) <= gate ? 1 : 0;

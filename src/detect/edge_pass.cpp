@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <span>
+
+#include "kiloservo/core/kth_smallest.hpp"
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -895,9 +898,8 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
         count += inlier[i];
       }
     }
-    float* middle = res + count / 2;
-    std::nth_element(res, middle, res + count);
-    const double gate = std::max(k * static_cast<double>(*middle), options.min_tolerance_px);
+    const float median = kth_smallest(std::span<float>{res, count}, count / 2);
+    const double gate = std::max(k * static_cast<double>(median), options.min_tolerance_px);
     if (all) std::fill(inlier, inlier + n, std::uint8_t{1});
     // The gate on every point, 4 at a time; the kept points' sums are every point's less the
     // rejected ones' (a few), in doubles.
