@@ -121,6 +121,14 @@ std::vector<Scene> scenes() {
     s.pattern.offset_x_um = 60.0;
     s.pattern.offset_y_um = 60.0;
     out.push_back({"squares 640×480", s, 10});
+    // Far beyond the ±5° a setup would be aligned to: rotated rectangles and squares.
+    s.camera.rotation_deg = 30.0;
+    out.push_back({"squares 640×480, rotation 30°", s, 10});
+    auto r = base;
+    r.camera.width_px = 640;
+    r.camera.height_px = 480;
+    r.camera.rotation_deg = -15.0;
+    out.push_back({"640×480, rotation -15°", r, 10});
   }
   {
     // Narrow gaps: 228 µm wide features at a 240 µm pitch, 3.9 px apart in x, where the blur of

@@ -73,8 +73,9 @@ int run_detect(const DetectOptions& o) {
     if (workspace.failed_fits() > 0) {
       std::cerr << "kiloservo detect: " << o.images[i] << ": " << workspace.failed_fits()
                 << " blob(s) passed the size gates but their edges could not be fitted (too "
-                   "short, or too close to the image border or a neighbour for the edge "
-                   "windows): not reported\n";
+                   "short, too close to the image border or a neighbour for the edge windows, "
+                   "or not straight within "
+                << config.max_quality_px << " px): not reported\n";
     }
     const detect::OtsuResult& otsu = workspace.otsu();
     if (status == detect::DetectStatus::ok && !detect::enough_contrast(otsu, config) &&

@@ -23,14 +23,16 @@ struct Candidate {
 };
 
 // The best-supported short vector among `vectors`, and the mean of its cluster; `excluded`
-// removes candidates within 30° of a direction already chosen (zero: none).
+// removes candidates within 11.5° (sine 0.2) of a direction already chosen (zero: none). Any
+// lattice vector not parallel to the first serves, the Gauss reduction finding the basis: on a
+// rotated strip of two staggered rows only x - y, 2x - y, ... join them, within 30° of x.
 bool vote(const std::vector<Vec2>& vectors, Vec2 excluded, Vec2& out) {
   std::vector<Candidate> candidates;
   candidates.reserve(vectors.size());
   for (const Vec2& v : vectors) {
     if (norm(excluded) > 0) {
       const double sine = std::abs(cross(v, excluded)) / (norm(v) * norm(excluded));
-      if (sine < 0.5) continue;
+      if (sine < 0.2) continue;
     }
     Candidate c{v, 0};
     for (const Vec2& w : vectors) c.support += distance_up_to_sign(v, w) < 0.1 * norm(v) ? 1 : 0;
@@ -123,8 +125,13 @@ Expected<LatticeIndexing> index_lattice(std::span<const Vec2> centres, int width
   std::deque<std::size_t> queue{origin};
   assigned[origin] = 1;
   taken.insert({0, 0});
-  constexpr int kSteps[12][2] = {{1, 0},  {-1, 0},  {0, 1}, {0, -1}, {1, 1}, {1, -1},
-                                 {-1, 1}, {-1, -1}, {2, 0}, {-2, 0}, {0, 2}, {0, -2}};
+  // Steps of up to two pitches each way, the shorter first: a missing feature does not cut the
+  // lattice, nor do a rotated strip's staggered rows (the next feature along it can be 2x - y
+  // away).
+  constexpr int kSteps[24][2] = {{1, 0},  {-1, 0},  {0, 1},  {0, -1},  {1, 1},  {1, -1},
+                                 {-1, 1}, {-1, -1}, {2, 0},  {-2, 0},  {0, 2},  {0, -2},
+                                 {2, 1},  {2, -1},  {-2, 1}, {-2, -1}, {1, 2},  {1, -2},
+                                 {-1, 2}, {-1, -2}, {2, 2},  {2, -2},  {-2, 2}, {-2, -2}};
   while (!queue.empty()) {
     const std::size_t a = queue.front();
     queue.pop_front();

@@ -49,6 +49,7 @@ Error validate(const DetectorConfig& c) {
   check("edge_window_px", c.edge_window_px, 1, 8);
   check("border_size_tolerance", c.border_size_tolerance, 0, 10);
   check("corner_margin_px", c.corner_margin_px, 0, 32);
+  check("max_quality_px", c.max_quality_px, 0.01, 1e6);
   check("max_features", c.max_features, 1, 1 << 20);
   check("max_edge_points", c.max_edge_points, 0, 1 << 26);
   return errors;
@@ -61,10 +62,10 @@ bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexc
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
     : labelling_(max_width, max_height, std::max(4 * config.max_features, 4096)),
       locking_(config.edge_window_px),
+      shading_(max_width, max_height),
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
       lines_(features_.size()),
       points_(static_cast<std::size_t>(std::max(config.max_edge_points, 0))),
-      shading_(max_width, max_height),
       sizes_(static_cast<std::size_t>(std::max(4 * config.max_features, 4096))),
       fitted_(2 * features_.size()) {
   const auto n = static_cast<std::size_t>(std::max(max_width, max_height) + 1);
@@ -136,43 +137,94 @@ class EdgeFitter {
         pass_(image, config.edge_window_px, config.corner_margin_px, scratch, &locking) {}
 
   // Coarse lines from the level crossings on the central half of each edge: of the global
-  // mid-level, or the shading's level at the middle of the edge.
+  // mid-level, or the shading's level at the middle of the edge. First the box's central half.
+  // On a rotated feature that half can reach past the ends of the short edges (those of a 71 × 26
+  // px rectangle beyond ±7°: their rows then cross the long edges, while the long edges' half
+  // stays on them up to ±40°). So an edge whose profiles did not lie well inside its span between
+  // the corners, as the lines place them, is measured again on the central half of that span:
+  // first the short pair (the box is wider than high where the pair along x is the long one),
+  // whose ends along the long lines are nearly right even where its own lines are not, then any.
   bool coarse(const Box& box, FeatureFit& fit) noexcept {
-    const double mid_level = 0.5 * (global_.substrate + global_.feature);
-    const std::size_t stride = scratch_.stride;
-    for (int e = 0; e < 4; ++e) {
-      const EdgeSide side = kEdges[static_cast<std::size_t>(e)];
+    std::array<std::array<int, 2>, 4> used{};
+    for (std::size_t e = 0; e < 4; ++e) {
+      const EdgeSide side = kEdges[e];
       const int length = side.along_x ? box.width : box.height;
       const int origin = side.along_x ? box.x : box.y;
-      const int near = side.along_x ? box.y : box.x;
-      const int extent = side.along_x ? box.height : box.width;
-      const int from = side.feature_after ? near - 2 : near + extent + 1;
-      double level = mid_level;
-      if (field_ != nullptr) {
-        const double along = origin + 0.5 * (length - 1);
-        const double across = side.feature_after ? near : near + extent - 1;
-        level = side.along_x ? field_->level_at(x0_ + along, y0_ + across)
-                             : field_->level_at(x0_ + across, y0_ + along);
+      used[e] = {origin + length / 4, origin + (3 * length) / 4};
+      if (!coarse_edge(box, e, used[e][0], used[e][1], origin + 0.5 * (length - 1), fit.lines[e])) {
+        return false;
       }
-      const int to = near + extent / 2;
-      const int dir = side.feature_after ? 1 : -1;
-      double* s = scratch_.s + stride * static_cast<std::size_t>(e);
-      double* t = scratch_.t + stride * static_cast<std::size_t>(e);
-      std::size_t n = 0;
-      const int step = std::max(length / 16, 1);
-      for (int k = origin + length / 4; k <= origin + (3 * length) / 4; k += step) {
-        const double c =
-            level_crossing(profile(image_, side.along_x, k), from, to, dir, level, brighter_);
-        if (std::isnan(c)) continue;
-        s[n] = k;
-        t[n++] = c;
+    }
+    // Straight lines (every crossing kept, within 0.5 px) within tan θ = short / (6 long) of
+    // the axes, as the box's sides give the sides: the central half of each edge lies inside it
+    // (short edges up to short / (3 long)), no check. A box half that reached past an edge's end
+    // bends the crossings: a square at 35° gave near-level lines through V-shaped crossings.
+    const double aligned =
+        std::min(box.width, box.height) / (6.0 * std::max(box.width, box.height));
+    bool rotated = false;
+    for (const EdgeLine& line : fit.lines) {
+      rotated = rotated || !(std::abs(line.c1) <= aligned && line.inliers == line.points &&
+                             line.rms_px <= 0.5);
+    }
+    if (!rotated) return true;
+    const bool long_along_x = box.width >= box.height;
+    for (int round = 0; round < 3; ++round) {
+      const std::array<Vec2, 4> c = corners_of(fit);  // TL, TR, BL, BR
+      const double ends[4][2] = {
+          {c[0].x, c[1].x}, {c[2].x, c[3].x}, {c[0].y, c[2].y}, {c[1].y, c[3].y}};
+      bool again = false;
+      for (std::size_t e = 0; e < 4; ++e) {
+        const EdgeSide side = kEdges[e];
+        if (round == 0 && side.along_x == long_along_x) continue;
+        const int origin = side.along_x ? box.x : box.y;
+        const int last = origin + (side.along_x ? box.width : box.height) - 1;
+        const double a = std::min(ends[e][0], ends[e][1]);
+        const double b = std::max(ends[e][0], ends[e][1]);
+        if (!(std::isfinite(a) && std::isfinite(b))) return false;
+        const double span = b - a;
+        if (used[e][0] >= a + span / 8 && used[e][1] <= b - span / 8) continue;
+        const int lo = std::clamp(static_cast<int>(std::ceil(a + span / 4)), origin, last);
+        const int hi = std::clamp(static_cast<int>(std::floor(a + 3 * span / 4)), origin, last);
+        if (hi - lo < 2) return false;
+        used[e] = {lo, hi};
+        if (!coarse_edge(box, e, lo, hi, 0.5 * (lo + hi), fit.lines[e])) return false;
+        again = true;
       }
-      if (n < 2) return false;
-      fit.lines[static_cast<std::size_t>(e)] =
-          fit_edge_line({s, n}, {t, n}, {scratch_.inlier, n}, {scratch_.residual, n});
-      if (!fit.lines[static_cast<std::size_t>(e)].valid()) return false;
+      if (!again && round > 0) break;
     }
     return true;
+  }
+
+  // One edge's coarse line from the profiles k = lo .. hi (some 9 of them), the shading's level
+  // taken at `along`.
+  bool coarse_edge(const Box& box, std::size_t e, int lo, int hi, double along,
+                   EdgeLine& line) noexcept {
+    const EdgeSide side = kEdges[e];
+    const int near = side.along_x ? box.y : box.x;
+    const int extent = side.along_x ? box.height : box.width;
+    const int from = side.feature_after ? near - 2 : near + extent + 1;
+    double level = 0.5 * (global_.substrate + global_.feature);
+    if (field_ != nullptr) {
+      const double across = side.feature_after ? near : near + extent - 1;
+      level = side.along_x ? field_->level_at(x0_ + along, y0_ + across)
+                           : field_->level_at(x0_ + across, y0_ + along);
+    }
+    const int to = near + extent / 2;
+    const int dir = side.feature_after ? 1 : -1;
+    double* s = scratch_.s + scratch_.stride * e;
+    double* t = scratch_.t + scratch_.stride * e;
+    std::size_t n = 0;
+    const int step = std::max((hi - lo) / 8, 1);
+    for (int k = lo; k <= hi; k += step) {
+      const double c =
+          level_crossing(profile(image_, side.along_x, k), from, to, dir, level, brighter_);
+      if (std::isnan(c)) continue;
+      s[n] = k;
+      t[n++] = c;
+    }
+    if (n < 2) return false;
+    line = fit_edge_line({s, n}, {t, n}, {scratch_.inlier, n}, {scratch_.residual, n});
+    return line.valid();
   }
 
   // One refinement: area edge points along the straight length of each edge, robust lines.
@@ -493,6 +545,10 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
       double sum_sq = 0.0;
       for (const EdgeLine& line : fit.lines) sum_sq += line.rms_px * line.rms_px;
       feature.quality_px = std::sqrt(0.25 * sum_sq);
+      if (!(feature.quality_px <= config.max_quality_px)) {
+        ++ws.failed_fits_;
+        continue;
+      }
       feature.blur_px = fit.blur.sigma_px;
       for (int e = 0; e < 4; ++e) {
         const auto ue = static_cast<std::size_t>(e);

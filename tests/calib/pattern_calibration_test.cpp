@@ -6,6 +6,7 @@
 #include <cmath>
 #include <vector>
 
+#include "kiloservo/calib/lattice_indexing.hpp"
 #include "kiloservo/core/random.hpp"
 #include "kiloservo/detect/feature_detector.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
@@ -104,6 +105,29 @@ TEST(PatternCalibration, AStripWarnsThatDistortionAndPrincipalPointAreNotObserva
   EXPECT_FALSE(result->principal_point_estimated);
   EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 100e-6);
   EXPECT_LT(std::abs(result->params.rotation_deg), 0.01);
+}
+
+// A strip turned by 5 to 15° holds a few features of two to four rows, staggered: no feature has
+// its neighbour along y in view, and the vectors between the rows (x - y, 2x - y, ...) lie within
+// 30° of x. A second lattice direction was sought beyond 30° only, none was found, the view was
+// taken for a single line, and each image indexed one row: "3 features on the lattice". The
+// next feature along the strip can also be 2x - y away, a step the indexing did not take.
+TEST(PatternCalibration, ARotatedStripOfStaggeredRowsIsIndexedWhole) {
+  for (double rotation : {5.0, -10.0, 15.0}) {
+    sim::SceneConfig scene;  // the default 619 × 75 strip
+    scene.camera.rotation_deg = rotation;
+    const auto views = views_of(scene, {{0, 0}, {37, 13}, {74, 26}});
+    for (const auto& view : views) {
+      const auto indexing = index_lattice(view.centres_px, 619, 75, view.name);
+      ASSERT_TRUE(indexing) << "rotation " << rotation << ": " << indexing.error().what();
+      EXPECT_EQ(indexing->points.size(), view.centres_px.size()) << "rotation " << rotation;
+      EXPECT_TRUE(indexing->rejected_px.empty()) << "rotation " << rotation;
+    }
+    auto result = calibrate(views, 619, 75, CalibrationOptions{});
+    ASSERT_TRUE(result) << result.error().what();
+    EXPECT_LT(std::abs(result->params.um_per_px_x / 3.08 - 1.0), 100e-6) << rotation;
+    EXPECT_LT(std::abs(result->params.rotation_deg - rotation), 0.005) << rotation;
+  }
 }
 
 TEST(PatternCalibration, ToleratesMissingFeaturesASpuriousBlobAndTheBorder) {

@@ -287,6 +287,61 @@ TEST(FeatureDetector, HandlesRotationUpToFiveDegrees) {
   }
 }
 
+// The box's central half of a short edge reaches past its ends beyond ±7° (the default 71 × 26 px
+// rectangles: its rows then crossed the long edges, and every centre was off by up to 0.5 px with
+// the fit's residual reported as good, or by tens of px), the search for a top edge's coarse
+// crossing began on the next row's feature beyond ±10°, and the fill gate of 0.6 refused
+// rectangles beyond ±12°. Rectangles now hold to ±25°, squares to ±35°.
+TEST(FeatureDetector, HandlesRotationFarBeyondFiveDegrees) {
+  struct Case {
+    double rotation_deg;
+    double size_um;  // 0: the default rectangles
+  };
+  for (const Case c : {Case{10.0, 0.0}, Case{-10.0, 0.0}, Case{18.0, 0.0}, Case{-25.0, 0.0},
+                       Case{35.0, 90.0}, Case{-22.0, 90.0}}) {
+    sim::SceneConfig scene;
+    scene.camera.width_px = 640;
+    scene.camera.height_px = 480;
+    scene.camera.rotation_deg = c.rotation_deg;
+    if (c.size_um > 0.0) {
+      scene.pattern.feature_width_um = scene.pattern.feature_height_um = c.size_um;
+      scene.pattern.pitch_x_um = scene.pattern.pitch_y_um = c.size_um + 30.0;
+    }
+    const Rendered r = render(scene, {10.0, 20.0});
+    ASSERT_GT(r.truth.size(), 80u);
+    const DetectorConfig config;
+    DetectorWorkspace ws(config, 640, 480);
+    ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+    EXPECT_LT(worst_error(ws.features(), r.truth), 0.05) << "rotation " << c.rotation_deg;
+    for (const auto& f : ws.features()) {
+      EXPECT_NEAR(f.orientation_deg, c.rotation_deg, 0.2) << "rotation " << c.rotation_deg;
+    }
+  }
+}
+
+// Squares turned by 45° have no edge nearer one of the two directions the edge windows run in:
+// the fits' points scatter about their lines by 2 to 3.5 px (centres were off by up to 1 px
+// with them). Such a fit is not reported: a detection is the truth or nothing.
+TEST(FeatureDetector, AFitWhoseEdgesAreNotStraightIsNotReported) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.camera.rotation_deg = 45.0;
+  scene.pattern.feature_width_um = scene.pattern.feature_height_um = 90.0;
+  scene.pattern.pitch_x_um = scene.pattern.pitch_y_um = 120.0;
+  const Rendered r = render(scene, {10.0, 20.0});
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, 640, 480);
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  EXPECT_GT(ws.failed_fits(), 100);
+  for (const auto& f : ws.features()) {
+    double best = 1e9;
+    for (const auto& t : r.truth) best = std::min(best, norm(f.centre_px - t.centre_px));
+    EXPECT_LT(best, 0.05);
+    EXPECT_LE(f.quality_px, config.max_quality_px);
+  }
+}
+
 // A rotated feature whose bottom edge runs to 1 px from the image border has substrate pixels
 // beyond its windows only at one end of that edge: a level slope fitted to those few and
 // extrapolated along the rest moved the edge by up to 0.14 px with the default read noise.

@@ -98,5 +98,15 @@ TEST(SubpixelEdge, LevelCrossingInterpolatesBetweenTheStraddlingSamples) {
   EXPECT_TRUE(std::isnan(level_crossing(line, 0, 4, 1, 250.0, true)));
 }
 
+// A search that starts on a neighbour (past the level) skips it to the first substrate sample:
+// the crossing is the feature's own.
+TEST(SubpixelEdge, LevelCrossingSkipsANeighbourAtTheStartOfTheSearch) {
+  const std::vector<std::uint8_t> p = {200, 190, 40, 40, 100, 180, 200};
+  const PixelLine line{p.data(), 1, 0, 6};
+  EXPECT_NEAR(level_crossing(line, 0, 6, 1, 120.0, true), 4.25, 1e-12);
+  const std::vector<std::uint8_t> q = {200, 200, 200};  // no substrate at all
+  EXPECT_TRUE(std::isnan(level_crossing({q.data(), 1, 0, 2}, 0, 2, 1, 120.0, true)));
+}
+
 }  // namespace
 }  // namespace kiloservo::detect

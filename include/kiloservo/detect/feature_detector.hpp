@@ -59,8 +59,10 @@ struct DetectorConfig {
   double min_separation = 4;
   // Gates on the thresholded blobs (features touching the border are always rejected).
   int min_area_px = 16;
-  int min_size_px = 4;    // box width and height
-  double min_fill = 0.6;  // blob area / box area: rejects merged pairs bridged by a defect
+  int min_size_px = 4;  // box width and height
+  // Blob area / box area: rejects merged pairs bridged by a defect. A 71 × 26 px rectangle turned
+  // by 25° fills 0.46 of its box, a square turned by 35° 0.52 (0.6 refused rectangles beyond 12°).
+  double min_fill = 0.45;
   double size_tolerance =
       0.25;                   // box width/height within ±25 % of the frame's median (or expected)
   int expected_width_px = 0;  // 0: the median of the frame's candidates
@@ -74,6 +76,11 @@ struct DetectorConfig {
   // threshold's, not its own (features 30 grey over the substrate, 30 % vignetting).
   double border_size_tolerance = 0.02;
   double corner_margin_px = 3.0;  // edge points this close to a corner are not used
+  // A fit whose edge points scatter about their lines by more than this (the feature's quality,
+  // RMS over the four edges) did not find straight edges: not reported. Clean frames give 0.02
+  // px, read noise σ 12 grey 0.16 px, features 20 grey over the substrate 0.22 px; failed fits
+  // (a square turned by 40 to 45°, beyond the two edge directions) 2 to 3.5 px.
+  double max_quality_px = 1.0;
   int max_features = 1024;
   int max_edge_points = 1 << 16;  // recorded for overlays; beyond it, points are not recorded
 };

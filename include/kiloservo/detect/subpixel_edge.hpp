@@ -106,6 +106,8 @@ inline double area_edge_position(const WindowSum& sum, double lo, double hi, dou
 
 // The first crossing of `level` from the substrate side, searching u = from, from + dir, ...,
 // up to `to`: linear interpolation between the two samples that straddle it. NaN if none.
+// Samples past the level before the first on the substrate side are skipped: there the search
+// starts on a neighbour (beside a rotated feature's box, the next row's feature reaches into it).
 inline double level_crossing(const PixelLine& line, int from, int to, int dir, double level,
                              bool rising) noexcept {
   double previous = NAN;
@@ -113,12 +115,11 @@ inline double level_crossing(const PixelLine& line, int from, int to, int dir, d
     if (!line.inside(u)) continue;
     const double g = line.at(u);
     const bool reached = rising ? g > level : g < level;
-    if (reached) {
-      if (std::isnan(previous)) return u;
+    if (reached && !std::isnan(previous)) {
       const double t = (level - previous) / (g - previous);
       return (u - dir) + dir * t;
     }
-    previous = g;
+    if (!reached) previous = g;
   }
   return NAN;
 }
