@@ -11,6 +11,7 @@ io::ConfigSchema schema_for(Config& config) {
   sim::bind(schema, config.scene);
   sim::bind(schema, config.stage);
   control::bind(schema, config.control);
+  detect::bind(schema, config.detect);
   schema.add("task.mode", &config.task.mode, {"constant-velocity", "stop-and-go"}, "servoing task");
   schema.add("task.velocity_um_s", &config.task.velocity_um_s, io::Bounds{0, 1e6, true},
              "constant-velocity speed, µm/s");
@@ -27,6 +28,7 @@ Expected<Config> parse_config(std::string_view toml_text, std::string_view sourc
   errors.merge(sim::validate(config.stage));
   errors.merge(control::validate(config.control, 1.0 / config.scene.camera.fps,
                                  config.scene.camera.exposure_s));
+  errors.merge(detect::validate(config.detect));
   if (!errors.empty()) {
     Error named;
     for (const auto& m : errors.messages()) named.add(std::string(source) + ": " + m);

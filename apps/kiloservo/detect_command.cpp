@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
 // kiloservo detect IMAGE... [--method paper|edge-fit] [--format csv|json] [--overlay OUT.png]
-//                           [--repeat N]
+//                           [--repeat N] [--config F]
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
@@ -8,6 +8,7 @@
 #include <optional>
 
 #include "command.hpp"
+#include "kiloservo/config.hpp"
 #include "kiloservo/detect/detection_format.hpp"
 #include "kiloservo/detect/feature_detector.hpp"
 #include "kiloservo/detect/overlay.hpp"
@@ -23,6 +24,7 @@ struct DetectOptions {
   std::string polarity = "auto";
   std::string overlay;
   int repeat = 1;
+  std::string config;
 };
 
 int run_detect(const DetectOptions& o) {
@@ -34,7 +36,9 @@ int run_detect(const DetectOptions& o) {
     errors.add("--overlay " + o.overlay + ": needs exactly one image, got " +
                std::to_string(o.images.size()));
   }
-  detect::DetectorConfig config;
+  auto loaded = load_config(o.config);
+  if (!loaded) return report("detect", loaded.error());
+  detect::DetectorConfig config = loaded->detect;
   config.method = o.method == "paper" ? detect::Method::paper : detect::Method::edge_fit;
   config.polarity = o.polarity == "bright" ? detect::Polarity::bright
                     : o.polarity == "dark" ? detect::Polarity::dark
@@ -130,6 +134,7 @@ Command add_detect_command(CLI::App& parent) {
                   "write a picture of the thresholded image, boxes, edge points and centres");
   app->add_option("--repeat", o->repeat, "process each image N times (for timing)")
       ->capture_default_str();
+  app->add_option("--config", o->config, "TOML file applied over the embedded default ([detect])");
   return {app, [o] { return run_detect(*o); }};
 }
 

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// kiloservo encode [--calib CALIB.toml] [--pitch-um PX PY] [--fps HZ] IMAGE...
+// kiloservo encode [--calib CALIB.toml] [--pitch-um PX PY] [--fps HZ] [--config F] IMAGE...
 // The first image is the origin; prints image,x_um,y_um,status per image.
 #include <cstdio>
 #include <iostream>
@@ -21,12 +21,15 @@ struct EncodeOptions {
   std::string calib;
   std::optional<std::pair<double, double>> pitch_um;
   double fps = 0.0;  // 0: the default scene's
+  std::string config;
   std::vector<std::string> images;
 };
 
 int run_encode(const EncodeOptions& o) {
   Error errors;
-  const Config defaults = *load_config();
+  const auto loaded = load_config(o.config);
+  if (!loaded) return report("encode", loaded.error());
+  const Config& defaults = *loaded;
   std::vector<Image> images;
   for (const auto& path : o.images) {
     auto image = io::read_image(path);
@@ -51,6 +54,7 @@ int run_encode(const EncodeOptions& o) {
   // The camera: the calibration file's, or the default scene's for this image size.
   calib::CameraParams params = sim::camera_params(defaults.scene.camera);
   encoder::FrameEncoderConfig config;
+  config.tracking.detector = defaults.detect;
   config.encoder.pitch_x_um = defaults.scene.pattern.pitch_x_um;
   config.encoder.pitch_y_um = defaults.scene.pattern.pitch_y_um;
   if (!o.calib.empty()) {
@@ -109,6 +113,9 @@ Command add_encode_command(CLI::App& parent) {
   app->add_option("--calib", o->calib, "calibration file from kiloservo calibrate");
   app->add_option("--pitch-um", o->pitch_um, "the pattern's pitch along x and y, µm");
   app->add_option("--fps", o->fps, "frame rate: frame k is at k / fps s (default: the scene's)");
+  app->add_option("--config", o->config,
+                  "TOML file applied over the embedded default (its scene without --calib, "
+                  "[detect])");
   app->add_option("images", o->images,
                   "the sequence, PGM or PNG, one size; it should start slower than 0.45 pitch per "
                   "frame")

@@ -311,6 +311,7 @@ int run_loop_job(const RunJob& job) {
   rc.loop.scene = config->scene;
   rc.loop.stage = config->stage;
   rc.loop.control = config->control;
+  rc.loop.detector = config->detect;
   RunJob j2 = job;
   j2.mode = job.mode.empty() ? config->task.mode : job.mode;
   if (j2.mode != "stop-and-go" && j2.mode != "constant-velocity") {

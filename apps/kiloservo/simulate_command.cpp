@@ -119,6 +119,7 @@ int run_simulate(const SimulateOptions& o) {
   c.scene = config->scene;
   c.stage = config->stage;
   c.control = config->control;
+  c.detector = config->detect;
   const std::string mode = o.mode.empty() ? config->task.mode : o.mode;
   if (mode != "stop-and-go" && mode != "constant-velocity") {
     return report("simulate",

@@ -8,6 +8,7 @@
 
 #include "kiloservo/control/control_config.hpp"
 #include "kiloservo/core/expected.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
 #include "kiloservo/sim/scene_config.hpp"
 #include "kiloservo/sim/stage_config.hpp"
 
@@ -23,6 +24,7 @@ struct Config {
   sim::StageConfig stage;
   TaskConfig task;
   control::ControlConfig control;
+  detect::DetectorConfig detect;  // [detect]: the detector's gates and edge-fit's windows
 };
 
 // The embedded default; `path` empty means no file.

@@ -452,7 +452,8 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
 
 Expected<CalibrationResult> calibrate_images(std::span<const ConstGrayView> images,
                                              std::span<const std::string> names,
-                                             const CalibrationOptions& options) {
+                                             const CalibrationOptions& options,
+                                             const detect::DetectorConfig& detector) {
   if (images.empty()) return Error("calibrate: no images: needs at least one");
   Error errors;
   for (std::size_t k = 1; k < images.size(); ++k) {
@@ -464,7 +465,9 @@ Expected<CalibrationResult> calibrate_images(std::span<const ConstGrayView> imag
     }
   }
   if (!errors.empty()) return errors;
-  const detect::DetectorConfig config;
+  detect::DetectorConfig config = detector;
+  config.method = detect::Method::edge_fit;
+  if (Error invalid = detect::validate(config); !invalid.empty()) return invalid;
   detect::DetectorWorkspace workspace(config, images[0].width(), images[0].height());
   std::vector<CalibrationView> views;
   for (std::size_t k = 0; k < images.size(); ++k) {

@@ -106,6 +106,7 @@ Expected<ServoLoop> ServoLoop::create(const ClosedLoopConfig& cfg) {
   if (!camera) return camera.error();
   s.camera_.emplace(std::move(*camera));
   encoder::FrameEncoderConfig fec;
+  fec.tracking.detector = cfg.detector;
   fec.encoder.pitch_x_um = cfg.scene.pattern.pitch_x_um;
   fec.encoder.pitch_y_um = cfg.scene.pattern.pitch_y_um;
   // The guard's unexplained acceleration: the model's force uncertainty on the lighter axis.

@@ -31,28 +31,53 @@ const char* to_string(DetectStatus status) noexcept {
   return "unknown";
 }
 
+namespace {
+
+// Every numeric field with its range and a line for the config file: validate() checks them and
+// bind() makes them the [detect] keys, from this one list.
+template <class C, class F>
+void for_each_field(C& c, F&& f) {
+  f("histogram_row_step", c.histogram_row_step, 1, 16, "Otsu's histogram: every n-th row");
+  f("histogram_column_step", c.histogram_column_step, 1, 16,
+    "Otsu's histogram: every n-th pixel of a row");
+  f("min_contrast_grey", c.min_contrast_grey, 0, 255,
+    "features need Otsu's class means this far apart, grey levels");
+  f("min_separation", c.min_separation, 0, 1e6, "... and this many pooled standard deviations");
+  f("min_area_px", c.min_area_px, 1, 1e9, "smallest blob, px");
+  f("min_size_px", c.min_size_px, 1, 1e6, "smallest blob width and height, px");
+  f("min_fill", c.min_fill, 0, 1, "blob area / box area at least (merged blobs)");
+  f("size_tolerance", c.size_tolerance, 0, 10,
+    "box width and height within this fraction of the expected");
+  f("expected_width_px", c.expected_width_px, 0, 1e6,
+    "expected box width, px; 0: the median of the frame's blobs");
+  f("expected_height_px", c.expected_height_px, 0, 1e6,
+    "expected box height, px; 0: the median of the frame's blobs");
+  f("edge_window_px", c.edge_window_px, 1, 8, "edge-fit: half width of the window across an edge");
+  f("border_size_tolerance", c.border_size_tolerance, 0, 10,
+    "edge-fit: a feature near the border needs the others' size within this fraction");
+  f("corner_margin_px", c.corner_margin_px, 0, 32,
+    "edge-fit: edge points this close to a corner are not used, px");
+  f("max_quality_px", c.max_quality_px, 0.01, 1e6,
+    "edge-fit: fits whose points scatter more about their lines are dropped, px");
+  f("max_features", c.max_features, 1, 1 << 20, "most features a frame may hold");
+  f("max_edge_points", c.max_edge_points, 0, 1 << 26, "edge points kept for overlays");
+}
+
+}  // namespace
+
 Error validate(const DetectorConfig& c) {
   Error errors;
-  const auto check = [&errors](const char* name, double value, double lo, double hi) {
+  for_each_field(c, [&errors](const char* name, auto value, double lo, double hi, const char*) {
     io::check_bounds(errors, std::string("detect: ") + name, value, io::Bounds{lo, hi});
-  };
-  check("histogram_row_step", c.histogram_row_step, 1, 16);
-  check("histogram_column_step", c.histogram_column_step, 1, 16);
-  check("min_contrast_grey", c.min_contrast_grey, 0, 255);
-  check("min_separation", c.min_separation, 0, 1e6);
-  check("min_area_px", c.min_area_px, 1, 1e9);
-  check("min_size_px", c.min_size_px, 1, 1e6);
-  check("min_fill", c.min_fill, 0, 1);
-  check("size_tolerance", c.size_tolerance, 0, 10);
-  check("expected_width_px", c.expected_width_px, 0, 1e6);
-  check("expected_height_px", c.expected_height_px, 0, 1e6);
-  check("edge_window_px", c.edge_window_px, 1, 8);
-  check("border_size_tolerance", c.border_size_tolerance, 0, 10);
-  check("corner_margin_px", c.corner_margin_px, 0, 32);
-  check("max_quality_px", c.max_quality_px, 0.01, 1e6);
-  check("max_features", c.max_features, 1, 1 << 20);
-  check("max_edge_points", c.max_edge_points, 0, 1 << 26);
+  });
   return errors;
+}
+
+void bind(io::ConfigSchema& schema, DetectorConfig& config) {
+  for_each_field(config,
+                 [&schema](const char* name, auto& value, double lo, double hi, const char* doc) {
+                   schema.add(std::string("detect.") + name, &value, io::Bounds{lo, hi}, doc);
+                 });
 }
 
 bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexcept {

@@ -42,6 +42,21 @@ TEST(Config, AFileOverridesOnlyWhatItNames) {
   EXPECT_EQ(c->scene.camera.width_px, 619);
 }
 
+// The detector's gates and windows: [detect], with the ranges validate() checks.
+TEST(Config, TheDetectorSectionSetsItsGatesWithTheirRanges) {
+  auto c = parse_config("[detect]\nmin_fill = 0.3\nexpected_width_px = 71\n", "f.toml");
+  ASSERT_TRUE(c) << c.error().what();
+  EXPECT_EQ(c->detect.min_fill, 0.3);
+  EXPECT_EQ(c->detect.expected_width_px, 71);
+  EXPECT_EQ(c->detect.max_quality_px, detect::DetectorConfig{}.max_quality_px);
+  auto bad = parse_config("[detect]\nedge_window_px = 0\nmax_features = 0\n", "f.toml");
+  ASSERT_FALSE(bad);
+  ASSERT_EQ(bad.error().messages().size(), 2U) << bad.error().what();
+  EXPECT_EQ(bad.error().messages()[0], "f.toml:2: detect.edge_window_px = 0: must be in [1, 8]");
+  EXPECT_EQ(bad.error().messages()[1],
+            "f.toml:3: detect.max_features = 0: must be in [1, 1048576]");
+}
+
 TEST(Config, EveryErrorNamesKeyValueAndRule) {
   auto c = parse_config(
       "[camera]\nwidth_px = 0\nfps = \"fast\"\n[task]\nmode = \"zigzag\"\n[pattern]\npich_x_um = "

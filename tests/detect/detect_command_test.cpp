@@ -55,6 +55,27 @@ TEST_F(DetectCommand, SaysWhenBlobsCouldNotBeFitted) {
       << r.err;
 }
 
+// --config's [detect] sets the gates: an expected box of 40 px refuses the default's 72 px
+// features (size gate), and a bad value is an error before any image is read.
+TEST_F(DetectCommand, TakesTheDetectorsGatesFromTheConfigFile) {
+  const std::string image = (dir_ / "frame.png").string();
+  ASSERT_EQ(run("render --out " + image).status, 0);
+  const std::string config = (dir_ / "detect.toml").string();
+  std::ofstream(config) << "[detect]\nexpected_width_px = 40\n";
+  const CommandResult narrow = run("detect " + image + " --config " + config);
+  ASSERT_EQ(narrow.status, 0) << narrow.err;
+  EXPECT_EQ(narrow.out, "image,index,x,y,width,height,quality\n");
+  std::ofstream(config) << "[detect]\nexpected_width_px = 72\n";
+  const CommandResult right = run("detect " + image + " --config " + config);
+  ASSERT_EQ(right.status, 0) << right.err;
+  EXPECT_EQ(std::count(right.out.begin(), right.out.end(), '\n'), 17);
+  std::ofstream(config) << "[detect]\nmin_fill = 2\n";
+  const CommandResult bad = run("detect " + image + " --config " + config);
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_EQ(bad.err,
+            "kiloservo detect: " + config + ":2: detect.min_fill = 2: must be in [0, 1]\n");
+}
+
 // Too little contrast for features: an empty list, exit 0, and a line that says why, with the
 // frame's figures and the gate's.
 TEST_F(DetectCommand, SaysWhenTheContrastIsTooLowForFeatures) {

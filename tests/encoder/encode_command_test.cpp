@@ -60,6 +60,38 @@ TEST_F(EncodeCommand, CalibrateWritesTheFileThatEncodeReads) {
   }
 }
 
+// --config gives encode the scene's camera (without --calib) and the detector's [detect] gates:
+// frames of a camera turned by 10° encode with it, and an expected box that no feature has
+// leaves the encoder without features.
+TEST_F(EncodeCommand, TakesTheCameraAndTheDetectorFromTheConfigFile) {
+  const std::string config = path("turned.toml");
+  std::ofstream(config) << "[camera]\nrotation_deg = 10\n";
+  std::string images;
+  for (int k = 0; k < 3; ++k) {
+    const std::string image = path("turned" + std::to_string(k) + ".png");
+    ASSERT_EQ(run("render --config " + config + " --x-um " + std::to_string(20 * k) + " --frame " +
+                  std::to_string(k) + " --out " + image)
+                  .status,
+              0);
+    images += " " + image;
+  }
+  const Outcome e = run("encode --config " + config + images);
+  ASSERT_EQ(e.status, 0) << e.err;
+  std::istringstream rows(e.out);
+  std::string row;
+  std::getline(rows, row);
+  for (int k = 0; std::getline(rows, row); ++k) {
+    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
+    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
+    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
+    EXPECT_EQ(row.substr(c3 + 1), "ok");
+  }
+  std::ofstream(config) << "[camera]\nrotation_deg = 10\n[detect]\nexpected_width_px = 40\n";
+  const Outcome none = run("encode --config " + config + images);
+  ASSERT_EQ(none.status, 0) << none.err;
+  EXPECT_EQ(none.out.find(",ok\n"), std::string::npos) << none.out;
+}
+
 TEST_F(EncodeCommand, APitchThatDoesNotMatchIsExitTwoWithOneLine) {
   const std::string images = sequence(1);
   const Outcome r = run("calibrate --pitch-um 240 240" + images + " --out " + path("c.toml"));

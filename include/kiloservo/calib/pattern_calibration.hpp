@@ -34,6 +34,7 @@
 #include "kiloservo/core/expected.hpp"
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/core/vec2.hpp"
+#include "kiloservo/detect/feature_detector.hpp"
 
 namespace kiloservo::calib {
 
@@ -89,10 +90,11 @@ Error validate(const CalibrationOptions& options);
 Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, int width_px,
                                       int height_px, const CalibrationOptions& options);
 
-// Detects the features of each image (edge-fit) and calibrates from them. All images must have
-// the same size.
+// Detects the features of each image (edge-fit, with `detector`'s gates and windows) and
+// calibrates from them. All images must have the same size.
 Expected<CalibrationResult> calibrate_images(std::span<const ConstGrayView> images,
                                              std::span<const std::string> names,
-                                             const CalibrationOptions& options);
+                                             const CalibrationOptions& options,
+                                             const detect::DetectorConfig& detector = {});
 
 }  // namespace kiloservo::calib

@@ -68,6 +68,7 @@ struct ClosedLoopConfig {
   sim::SceneConfig scene;
   sim::StageConfig stage;
   ControlConfig control;
+  detect::DetectorConfig detector;  // the encoder's detections, full and tracked
   LoopMode mode = LoopMode::kConstantVelocity;
   double velocity_um_s = 20000.0;  // constant velocity along stage x
   double duration_s = 3.0;

@@ -35,6 +35,10 @@
 #include "kiloservo/detect/pixel_locking.hpp"
 #include "kiloservo/detect/shading.hpp"
 
+namespace kiloservo::io {
+class ConfigSchema;
+}
+
 namespace kiloservo::detect {
 
 enum class Method { paper, edge_fit };
@@ -87,6 +91,9 @@ struct DetectorConfig {
 
 // Every violation, one line each: "detect: edge_window_px = 0: must be in [1, 8]".
 Error validate(const DetectorConfig& config);
+// The numeric fields as the config file's [detect] keys, with their ranges (method and polarity
+// are the commands' options).
+void bind(io::ConfigSchema& schema, DetectorConfig& config);
 
 // Whether a frame of this Otsu split may hold features (min_contrast_grey, min_separation).
 bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexcept;
