@@ -2,6 +2,7 @@
 // kiloservo calibrate and kiloservo encode end to end: output columns, exit status, messages.
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include "command_test.hpp"
@@ -34,6 +35,21 @@ std::size_t lines(const std::string& s) {
   return n;
 }
 
+// encode's rows after the header: frame k at (20 k, 0) µm within 0.1 µm, status ok; how many.
+int expect_steps_of_20_um_along_x(const std::string& out) {
+  std::istringstream rows(out);
+  std::string row;
+  std::getline(rows, row);
+  int k = 0;
+  for (; std::getline(rows, row); ++k) {
+    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
+    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
+    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
+    EXPECT_EQ(row.substr(c3 + 1), "ok") << row;
+  }
+  return k;
+}
+
 TEST_F(EncodeCommand, CalibrateWritesTheFileThatEncodeReads) {
   const std::string images = sequence(4);
   const Outcome c = run("calibrate --pitch-um 240 115" + images + " --out " + path("calib.toml"));
@@ -49,15 +65,7 @@ TEST_F(EncodeCommand, CalibrateWritesTheFileThatEncodeReads) {
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_EQ(e.out.substr(0, 23), "image,x_um,y_um,status\n");
   EXPECT_EQ(lines(e.out), 5u) << e.out;
-  std::istringstream rows(e.out);
-  std::string row;
-  std::getline(rows, row);
-  for (int k = 0; std::getline(rows, row); ++k) {
-    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
-    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
-    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
-    EXPECT_EQ(row.substr(c3 + 1), "ok");
-  }
+  expect_steps_of_20_um_along_x(e.out);
 }
 
 // --config gives encode the scene's camera (without --calib) and the detector's [detect] gates:
@@ -77,15 +85,7 @@ TEST_F(EncodeCommand, TakesTheCameraAndTheDetectorFromTheConfigFile) {
   }
   const Outcome e = run("encode --config " + config + images);
   ASSERT_EQ(e.status, 0) << e.err;
-  std::istringstream rows(e.out);
-  std::string row;
-  std::getline(rows, row);
-  for (int k = 0; std::getline(rows, row); ++k) {
-    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
-    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
-    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
-    EXPECT_EQ(row.substr(c3 + 1), "ok");
-  }
+  expect_steps_of_20_um_along_x(e.out);
   std::ofstream(config) << "[camera]\nrotation_deg = 10\n[detect]\nexpected_width_px = 40\n";
   const Outcome none = run("encode --config " + config + images);
   ASSERT_EQ(none.status, 0) << none.err;
@@ -133,17 +133,7 @@ TEST_F(EncodeCommand, AStripOfOneRowCalibratesWithAWarningAndEncodes) {
       << c.err;
   const Outcome e = run("encode --calib " + path("row.cal") + images);
   ASSERT_EQ(e.status, 0) << e.err;
-  std::istringstream rows(e.out);
-  std::string row;
-  std::getline(rows, row);
-  int k = 0;
-  for (; std::getline(rows, row); ++k) {
-    const auto c1 = row.find(','), c2 = row.find(',', c1 + 1), c3 = row.find(',', c2 + 1);
-    EXPECT_NEAR(std::stod(row.substr(c1 + 1, c2 - c1 - 1)), 20.0 * k, 0.1) << row;
-    EXPECT_NEAR(std::stod(row.substr(c2 + 1, c3 - c2 - 1)), 0.0, 0.1) << row;
-    EXPECT_EQ(row.substr(c3 + 1), "ok") << row;
-  }
-  EXPECT_EQ(k, 4);
+  EXPECT_EQ(expect_steps_of_20_um_along_x(e.out), 4);
 }
 
 TEST_F(EncodeCommand, ACalibrationFileWithAMissingOrWrongKeyIsExitTwo) {
