@@ -167,10 +167,20 @@ struct TrackingAccess {
     lines[kRight] = {c.x + 0.5 * f.width_px, -slope, c.y, 0.0, 2, 2};
   }
 
-  static bool inside(ConstGrayView image, Vec2 centre, double hx, double hy,
-                     double margin) noexcept {
-    return centre.x - hx - margin >= -0.5 && centre.x + hx + margin <= image.width() - 0.5 &&
-           centre.y - hy - margin >= -0.5 && centre.y + hy + margin <= image.height() - 0.5;
+  // Half the x and y extents of a feature w × h px whose top edge has slope `slope`: a turned
+  // one reaches beyond w/2 and h/2 (at 12°, a 72 × 26 px rectangle 20 px above and below its
+  // centre, not 13: tracks were kept with a corner 7 px beyond the border).
+  static Vec2 half_extent(double w, double h, double slope) noexcept {
+    const double c = 1.0 / std::sqrt(1.0 + slope * slope);
+    const double s = std::abs(slope) * c;
+    return {0.5 * (w * c + h * s), 0.5 * (w * s + h * c)};
+  }
+  static Vec2 half_extent(const Track& t) noexcept { return t.half_extent_px; }
+
+  static bool inside(ConstGrayView image, Vec2 centre, Vec2 half, double margin) noexcept {
+    return centre.x - half.x - margin >= -0.5 &&
+           centre.x + half.x + margin <= image.width() - 0.5 &&
+           centre.y - half.y - margin >= -0.5 && centre.y + half.y + margin <= image.height() - 0.5;
   }
 
   // The grid of track centres (TrackingWorkspace::cell_head_), for more than kLinearUpTo tracks
@@ -246,6 +256,7 @@ struct TrackingAccess {
     t.centre_px = f.centre_px;
     t.width_px = f.width_px;
     t.height_px = f.height_px;
+    t.half_extent_px = half_extent(f.width_px, f.height_px, t.lines[kTop].c1);
     ws.next_[count] = t;
     ws.features_[count] = f;
     ++count;
@@ -311,13 +322,14 @@ struct TrackingAccess {
       Track t;
       Feature f;
       if (enter_predicted(image, site, like, config, ws, t, f) &&
-          inside(image, f.centre_px, 0.5 * f.width_px, 0.5 * f.height_px, 1.0)) {
+          inside(image, f.centre_px, half_extent(f.width_px, f.height_px, t.lines[kTop].c1), 1.0)) {
         return join(t, f, ws, count);
       }
     }
     const double pad = enter_pad_px(config);
-    const double hx = 0.5 * like.width_px + pad;
-    const double hy = 0.5 * like.height_px + pad;
+    const Vec2 reach = half_extent(like);
+    const double hx = reach.x + pad;
+    const double hy = reach.y + pad;
     const int x0 = std::max(static_cast<int>(std::floor(site.x - hx)), 0);
     const int y0 = std::max(static_cast<int>(std::floor(site.y - hy)), 0);
     const int x1 = std::min(static_cast<int>(std::ceil(site.x + hx)), image.width() - 1);
@@ -327,8 +339,7 @@ struct TrackingAccess {
     if (w > ws.enter_.labelling().max_width() || h > ws.enter_.labelling().max_height()) {
       return Entry::full;
     }
-    const bool well_inside = inside(image, site, 0.5 * like.width_px, 0.5 * like.height_px,
-                                    config.enter_margin_px + 2.0);
+    const bool well_inside = inside(image, site, reach, config.enter_margin_px + 2.0);
     const Entry missing = well_inside ? Entry::full : Entry::not_yet;
     if (w < 3 || h < 3) return missing;
     const ConstGrayView view = image.sub(x0, y0, w, h);
@@ -388,6 +399,7 @@ struct TrackingAccess {
       track.centre_px = fitted.centre_px;
       track.width_px = fitted.width_px;
       track.height_px = fitted.height_px;
+      track.half_extent_px = half_extent(fitted.width_px, fitted.height_px, track.lines[kTop].c1);
       if (ws.track_count_ < ws.tracks_.size()) ws.tracks_[ws.track_count_++] = track;
     }
     // Sites next to a track, well inside the view, without a feature: missing features.
@@ -399,8 +411,7 @@ struct TrackingAccess {
         // Well inside only: one nearer the border may be a feature the detector left out as
         // incomplete, which tracking must still pick up when it enters.
         const Vec2 site = t.centre_px + step;
-        if (!inside(image, site, 0.5 * t.width_px, 0.5 * t.height_px,
-                    config.enter_margin_px + 2.0)) {
+        if (!inside(image, site, half_extent(t), config.enter_margin_px + 2.0)) {
           continue;
         }
         if (near_track(ws, tracks.data(), tracks.size(), site, tolerance) ||
@@ -429,15 +440,14 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
   std::size_t kept_empty = 0;
   for (std::size_t k = 0; k < ws.empty_count_; ++k) {
     const Vec2 site = ws.empty_sites_[k] + shift;
-    if (A::inside(image, site, 0.0, 0.0, 0.0)) ws.empty_sites_[kept_empty++] = site;
+    if (A::inside(image, site, {}, 0.0)) ws.empty_sites_[kept_empty++] = site;
   }
   ws.empty_count_ = kept_empty;
   std::size_t next = 0;
   for (std::size_t k = 0; k < ws.track_count_; ++k) {
     const TrackingWorkspace::Track& old = ws.tracks_[k];
     const Vec2 predicted = old.centre_px + shift;
-    if (!A::inside(image, predicted, 0.5 * old.width_px, 0.5 * old.height_px,
-                   config.border_margin_px)) {
+    if (!A::inside(image, predicted, A::half_extent(old), config.border_margin_px)) {
       continue;  // leaving the view
     }
     TrackingWorkspace::Track t = old;
@@ -450,34 +460,53 @@ TrackStatus track(ConstGrayView image, Vec2 shift, const TrackingConfig& config,
     A::keep(t, f, ws, next);
   }
   // A feature entering: a site next to a track comes inside, with no track and not empty. It is
-  // found where the track predicts it, or in a view around the site, and joins the tracks.
+  // found where the track predicts it, or in a view around the site, and joins the tracks. Where
+  // the site next to a track lies beyond the border, the sites one step across from it and one
+  // further along are tried too: a turned strip's staggered rows leave the view through its long
+  // sides, and a feature entering at a short side can have no lattice neighbour in view (at 12°,
+  // the next one is 2x - y from the nearest track).
   const double tolerance = neighbour_tolerance_px(config);
   std::size_t count = next;  // the tracks and the features that entered (their sites too)
   A::grid_begin(ws, ws.next_.data(), count);
   A::Entry entry = A::Entry::not_yet;
+  const auto empty_near = [&](Vec2 site) {
+    return A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance);
+  };
+  // Whether `site` is a new feature's, sought and joined if so; false once the frame must be
+  // detected whole.
+  const auto try_site = [&](const TrackingWorkspace::Track& t, Vec2 site) {
+    if (A::near_track(ws, ws.next_.data(), count, site, tolerance) || empty_near(site)) {
+      return true;
+    }
+    const std::size_t before = count;
+    entry = A::enter(image, site, t, config, ws, count, tolerance);
+    if (entry == A::Entry::full) return false;
+    if (count > before) A::grid_add(ws, ws.next_.data(), before);
+    return true;
+  };
+  const Vec2 axes[2] = {config.lattice_x_px, config.lattice_y_px};
   for (std::size_t k = 0; k < count && entry != A::Entry::full; ++k) {
     const TrackingWorkspace::Track t = ws.next_[k];
-    for (const Vec2 step :
-         {config.lattice_x_px, -config.lattice_x_px, config.lattice_y_px, -config.lattice_y_px}) {
+    const Vec2 half = A::half_extent(t);
+    const auto in_view = [&](Vec2 site) {
+      return A::inside(image, site, half, config.enter_margin_px);
+    };
+    for (int a = 0; a < 4 && entry != A::Entry::full; ++a) {
+      const Vec2 step = (a % 2 == 0 ? 1.0 : -1.0) * axes[a / 2];
+      const Vec2 across = axes[1 - a / 2];
       // Over sites known to be empty (defects) to the next one, a few at most: a feature beyond
       // a defect has no track next to it.
       Vec2 site = t.centre_px + step;
-      for (int hop = 0;
-           hop < 3 && A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance);
-           ++hop) {
-        site = site + step;
-      }
-      if (!A::inside(image, site, 0.5 * t.width_px, 0.5 * t.height_px, config.enter_margin_px)) {
+      for (int hop = 0; hop < 3 && empty_near(site); ++hop) site = site + step;
+      if (in_view(site)) {
+        if (!try_site(t, site)) break;
         continue;
       }
-      if (A::near_track(ws, ws.next_.data(), count, site, tolerance) ||
-          A::near_any({ws.empty_sites_.data(), ws.empty_count_}, site, tolerance)) {
-        continue;
+      for (const Vec2 beyond : {t.centre_px + step, t.centre_px + 2.0 * step}) {
+        for (const Vec2 other : {beyond + across, beyond - across}) {
+          if (entry != A::Entry::full && in_view(other) && !try_site(t, other)) break;
+        }
       }
-      const std::size_t before = count;
-      entry = A::enter(image, site, t, config, ws, count, tolerance);
-      if (entry == A::Entry::full) break;
-      if (count > before) A::grid_add(ws, ws.next_.data(), before);
     }
   }
   A::grid_end(ws, ws.next_.data(), count);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include "allocation_counter.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
@@ -14,27 +15,36 @@ namespace {
 
 // Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
 // `border_extras`: whether a tracked feature the full detection lacks may appear at the border.
-// `missing`: the fraction of the pattern's features absent (defects).
+// `missing`: the fraction of the pattern's features absent (defects). `rotation_deg`: the
+// camera's (the lattice vectors and the shifts turn with it).
 void expect_the_same_centres_as_full_detection(int width, int height, int max_different,
-                                               bool border_extras, double missing = 0.0) {
+                                               bool border_extras, double missing = 0.0,
+                                               double rotation_deg = 0.0, int frames = 200) {
   sim::SceneConfig scene;
   scene.pattern.missing_fraction = missing;
   scene.camera.width_px = width;
   scene.camera.height_px = height;
+  scene.camera.rotation_deg = rotation_deg;
   auto simulator = sim::CameraSimulator::create(scene);
   ASSERT_TRUE(simulator);
   Image image(simulator->width(), simulator->height());
+  const double a = rotation_deg * std::numbers::pi / 180.0;
+  const auto turned = [a](Vec2 v) {
+    return Vec2{std::cos(a) * v.x - std::sin(a) * v.y, std::sin(a) * v.x + std::cos(a) * v.y};
+  };
   TrackingConfig config;
+  config.lattice_x_px = turned(config.lattice_x_px);
+  config.lattice_y_px = turned(config.lattice_y_px);
   TrackingWorkspace ws(config, image.width(), image.height());
   DetectorWorkspace full(config.detector, image.width(), image.height());
   const Vec2 v_um_s{20000.0, 3000.0};
   double sum_sq = 0.0, worst = 0.0, truth_sq = 0.0;
   int n = 0, tracked = 0, entering = 0, different = 0;
-  for (int k = 0; k < 200; ++k) {
+  for (int k = 0; k < frames; ++k) {
     const Vec2 stage = 1e-3 * k * v_um_s;
     ASSERT_EQ(simulator->render(stage, v_um_s, static_cast<std::uint64_t>(k), image.view()),
               sim::RenderStatus::ok);
-    const Vec2 shift = k == 0 ? Vec2{} : -1e-3 / 3.08 * v_um_s;
+    const Vec2 shift = k == 0 ? Vec2{} : -1e-3 / 3.08 * turned(v_um_s);
     const std::uint64_t entered_before = ws.entered_features();
     const TrackStatus status = track(image.view(), shift, config, ws);
     ASSERT_NE(status, TrackStatus::detect_failed);
@@ -77,7 +87,7 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
   EXPECT_LT(rms, 0.01);
   EXPECT_LT(worst, 0.05);
   EXPECT_LT(std::sqrt(truth_sq / n), 0.04);
-  EXPECT_GT(tracked, 150);
+  EXPECT_GT(tracked, 3 * frames / 4);
   EXPECT_GT(entering, 0);
   EXPECT_GT(ws.entered_features(), 0u);  // without a full detection
 }
@@ -89,6 +99,16 @@ TEST(TrackingDetector, GivesTheSameCentresAsFullDetection) {
 // A VGA frame: about 90 tracks, looked up in the grid of cells rather than scanned.
 TEST(TrackingDetector, GivesTheSameCentresAsFullDetectionOnAVgaFrame) {
   expect_the_same_centres_as_full_detection(640, 480, 5, /*border_extras=*/true);
+}
+
+// A camera turned by 12°, beyond the ±5° the issue asks for (feature_detector.hpp): the tracks
+// follow the turned lattice and the centres are the full detection's, frame after frame. Before,
+// a track left only when its unturned box (w/2, h/2 about its centre) reached the border, and
+// features cut by it were kept in every frame; with the turned box, the features entering at the
+// strip's short sides, whose lattice neighbours had all left through its long ones, were not
+// found: the sets differed in 80 of the 100 frames.
+TEST(TrackingDetector, GivesTheSameCentresAsFullDetectionWithATurnedCamera) {
+  expect_the_same_centres_as_full_detection(619, 75, 5, /*border_extras=*/false, 0.0, 12.0, 100);
 }
 
 // 15 % of the features missing (defects). A feature entering is first sought where its

@@ -14,17 +14,20 @@
 // an edge fit fails, a centre lands farther than `max_shift_error_px` from its prediction, the
 // width or height changes by more than `max_size_change_px`, or the edge residual exceeds
 // `max_quality_px`. A feature entering the view — a lattice site next to a track (one lattice
-// vector away, or beyond up to three sites known to be empty; the tracks including those entered
-// this frame) comes inside the image by `enter_margin_px` with no track and not known to be empty
-// (a missing feature seen by the last full detection, recorded only 2 px farther inside, so that
-// a feature the detector had left out as incomplete is not mistaken for one) — is sought first
+// vector away, or beyond up to three sites known to be empty; where that site lies beyond the
+// border, the sites a lattice vector across from it or from the next one along; the tracks
+// including those entered this frame) comes inside the image by `enter_margin_px` (its turned
+// box) with no track and not known to be empty (a missing feature seen by the last full
+// detection, recorded only 2 px farther inside, so that a feature the detector had left out as
+// incomplete is not mistaken for one) — is sought first
 // where the track's lines moved onto the site predict it: refitted as a track, with a track's
 // checks, and 1 px clear of the image border. Failing that it is detected in a view around its
 // site with the last full detection's grey levels (detect_part()). Either way it joins the
 // tracks; only when the view holds no feature though the site is 2 px inside (a missing
 // feature: the full detection records it) does the frame fall back. A track whose box comes within
-// `border_margin_px` of the border leaves quietly. Near the border the feature set can thus differ
-// from a full detection's for a frame or two as a feature enters or leaves.
+// `border_margin_px` of the border (its box turned as the feature is) leaves quietly. Near the
+// border the feature set can thus differ from a full detection's for a frame or two as a feature
+// enters or leaves.
 //
 // Real-time contract: the workspace allocates everything at construction; track() is noexcept and
 // allocates nothing.
@@ -96,6 +99,7 @@ class TrackingWorkspace {
     double width_px = 0.0;
     double height_px = 0.0;
     Vec2 centre_px;
+    Vec2 half_extent_px;  // half its turned box's width and height (TrackingAccess::half_extent)
     // What lies beyond each edge's substrate level region (edge_pass.hpp's Neighbour, 0 not
     // measured yet): measured by the first refit, kept by the next.
     std::uint8_t neighbour[4] = {};
