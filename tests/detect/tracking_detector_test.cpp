@@ -5,9 +5,9 @@
 
 #include <cmath>
 #include <cstdio>
-#include <numbers>
 
 #include "allocation_counter.hpp"
+#include "kiloservo/calib/telecentric_camera.hpp"
 #include "kiloservo/sim/camera_simulator.hpp"
 
 namespace kiloservo::detect {
@@ -16,7 +16,7 @@ namespace {
 // Tracked and full-frame centres of the same frames of a moving stage; shifts from the truth.
 // `border_extras`: whether a tracked feature the full detection lacks may appear at the border.
 // `missing`: the fraction of the pattern's features absent (defects). `rotation_deg`: the
-// camera's (the lattice vectors and the shifts turn with it).
+// camera's; the lattice vectors and the shifts come from its model, as FrameEncoder has them.
 void expect_the_same_centres_as_full_detection(int width, int height, int max_different,
                                                bool border_extras, double missing = 0.0,
                                                double rotation_deg = 0.0, int frames = 200) {
@@ -28,13 +28,12 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
   auto simulator = sim::CameraSimulator::create(scene);
   ASSERT_TRUE(simulator);
   Image image(simulator->width(), simulator->height());
-  const double a = rotation_deg * std::numbers::pi / 180.0;
-  const auto turned = [a](Vec2 v) {
-    return Vec2{std::cos(a) * v.x - std::sin(a) * v.y, std::sin(a) * v.x + std::cos(a) * v.y};
-  };
+  auto camera = calib::TelecentricCamera::create(sim::camera_params(scene.camera));
+  ASSERT_TRUE(camera);
+  const calib::Mat2& a = camera->product_to_image();
   TrackingConfig config;
-  config.lattice_x_px = turned(config.lattice_x_px);
-  config.lattice_y_px = turned(config.lattice_y_px);
+  config.lattice_x_px = a * Vec2{scene.pattern.pitch_x_um, 0.0};
+  config.lattice_y_px = a * Vec2{0.0, scene.pattern.pitch_y_um};
   TrackingWorkspace ws(config, image.width(), image.height());
   DetectorWorkspace full(config.detector, image.width(), image.height());
   const Vec2 v_um_s{20000.0, 3000.0};
@@ -44,7 +43,7 @@ void expect_the_same_centres_as_full_detection(int width, int height, int max_di
     const Vec2 stage = 1e-3 * k * v_um_s;
     ASSERT_EQ(simulator->render(stage, v_um_s, static_cast<std::uint64_t>(k), image.view()),
               sim::RenderStatus::ok);
-    const Vec2 shift = k == 0 ? Vec2{} : -1e-3 / 3.08 * turned(v_um_s);
+    const Vec2 shift = k == 0 ? Vec2{} : -1e-3 * (a * v_um_s);
     const std::uint64_t entered_before = ws.entered_features();
     const TrackStatus status = track(image.view(), shift, config, ws);
     ASSERT_NE(status, TrackStatus::detect_failed);
