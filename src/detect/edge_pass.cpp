@@ -220,12 +220,72 @@ void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::
   fea_sums = kFeatureAfter[e] ? high_sums : low_sums;
 }
 
+// Shading across an edge (shading_slopes()), measured with detect_accuracy when introduced: a
+// baseline of 100 px keeps the "small 8×8 px" scene's RMS at 0.0154 px (with neither this nor the
+// floor 0.0236, with a floor of 0.002 px alone 0.0220). The floor of 0.001 px keeps the unshaded
+// scenes' RMS to the fourth decimal but "noise σ 8" (0.0240 → 0.0241 px; with no floor 0.0246,
+// "squares 640×480" 0.0070 → 0.0073); "vignetting 60 %" goes from 0.0169 to 0.0095 px.
+constexpr double kShadingBaseline = 100.0;  // px: √samples × distance
+constexpr double kShadingFloorPx = 0.001;
+
 // An edge's level line from its samples over the profiles lo .. hi (LevelSums::line()): a slope
 // only where the samples spread over most of the edge (evenly spread ones have a variance of a
 // twelfth of the range squared).
 LevelSums::Line level_line(const LevelSums& sums, int lo, int hi, bool linear) noexcept {
   const double range = hi - lo;
   return sums.line(linear, std::max(4.0, range * range / 25.0));
+}
+
+// An edge's two level lines, and the samples behind each where they are the edge's own (else 0).
+struct EdgeLevels {
+  LevelSums::Line substrate{0.0, 0.0, 0.0}, feature{0.0, 0.0, 0.0};
+  std::int64_t substrate_samples = 0, feature_samples = 0;
+};
+
+// The shading's relative slope across a pair of parallel edges, d ln V / dt (t from the first
+// edge to the second), from the levels beyond both (the substrate's, where neither is crowded)
+// and between them (the feature's): each pair of levels gives (v₂ - v₁) / (distance · mean),
+// weighted by its inverse variance, samples × mean² × distance². A pair of levels whose baseline
+// √samples × distance is below kShadingBaseline px is too noisy to use; the slope that is left
+// is shrunk by kShadingFloorPx of the shift it makes, continuously (soft thresholding), so that
+// an unshaded frame keeps its positions (`shading_k`: PixelLocking's S).
+std::array<double, 2> shading_slopes(const EdgeLine* lines, const std::array<EdgeLevels, 4>& levels,
+                                     const std::array<int, 4>& lo, const std::array<int, 4>& hi,
+                                     double h, double shading_k) noexcept {
+  std::array<double, 2> slope{};  // across the top and bottom edges, the left and right ones
+  for (std::size_t pair = 0; pair < 2; ++pair) {
+    const std::size_t e0 = 2 * pair, e1 = e0 + 1;
+    const int s_from = std::max(lo[e0], lo[e1]), s_to = std::min(hi[e0], hi[e1]);
+    if (s_to < s_from) continue;
+    const double mid = 0.5 * (s_from + s_to);
+    const double span = lines[e1].at(mid) - lines[e0].at(mid);
+    double weight = 0.0, sum = 0.0;
+    const auto add = [&](const LevelSums::Line& a, const LevelSums::Line& b, std::int64_t n_a,
+                         std::int64_t n_b, double distance) {
+      const double samples = static_cast<double>(std::min(n_a, n_b));
+      const double reach = samples * distance * distance;  // the baseline squared
+      if (samples < 2.0 || distance <= 0.0 || !(reach >= kShadingBaseline * kShadingBaseline)) {
+        return;
+      }
+      const double va = a.at(mid), vb = b.at(mid);
+      const double level = 0.5 * (va + vb);
+      if (!(level >= 1.0)) return;
+      // w·(vb - va)/(distance·level), w = reach·level²
+      sum += reach * level * (vb - va) / distance;
+      weight += reach * level * level;
+    };
+    // The substrate regions lie h + 1 px beyond each edge, the feature's h + 1 px inside.
+    const EdgeLevels& l0 = levels[e0];
+    const EdgeLevels& l1 = levels[e1];
+    add(l0.substrate, l1.substrate, l0.substrate_samples, l1.substrate_samples,
+        span + 2.0 * h + 2.0);
+    add(l0.feature, l1.feature, l0.feature_samples, l1.feature_samples, span - 2.0 * h - 2.0);
+    if (!(weight > 0.0)) continue;
+    const double g = sum / weight;
+    const double floor = kShadingFloorPx / shading_k;  // the slope whose shift is the floor
+    slope[pair] = std::abs(g) > floor ? g - std::copysign(floor, g) : 0.0;
+  }
+  return slope;
 }
 
 }  // namespace
@@ -281,13 +341,18 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   bool all_crowded = true;
   for (std::size_t e = 0; e < 4; ++e) all_crowded = all_crowded && crowded[e];
   double gain = 0.0;  // K(σ) of the pixel locking
+  double shading_k = sharp_shading_;  // S(σ) (pixel_locking.hpp): a sharp edge's, σ unknown
   if (locking_ != nullptr) {
     if (std::isnan(blur.sigma_px)) {
       std::array<bool, 4> use{};
       for (std::size_t e = 0; e < 4; ++e) use[e] = (fast[e] || inner[e]) && !crowded[e];
       blur.sigma_px = measure_blur(lines, use, lo, hi);
     }
-    if (std::isfinite(blur.sigma_px)) gain = locking_->gain(blur.sigma_px);
+    if (std::isfinite(blur.sigma_px)) {
+      const PixelLocking::Gains gains = locking_->gains(blur.sigma_px);
+      gain = gains.locking;
+      shading_k = gains.shading;
+    }
   }
   // A feature that no clear substrate surrounds: each pair of parallel edges with neighbours close
   // beyond both is measured across its gaps (gap_positions()), and the gaps' deepest level is
@@ -327,9 +392,11 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   }
   const double gap_substrate =
       gap_levels > 0 ? gap_level / gap_levels : std::numeric_limits<double>::quiet_NaN();
+  // Each edge's level lines, then the shading across each pair of them, then the positions.
+  std::array<EdgeLevels, 4> levels{};
+  std::array<bool, 4> own_feature{};
   for (std::size_t e = 0; e < 4; ++e) {
-    const std::size_t count_e = n[e];
-    if (count_e < 3) return false;
+    if (n[e] < 3) return false;
     // An edge without its own level samples (at the image border) borrows the perpendicular
     // pair's. A level line is extrapolated only a little beyond its samples: fitted where they
     // cover most of the edge (samples spread evenly over the profiles have a variance of a
@@ -340,19 +407,28 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     const std::size_t other = kAlongX[e] ? 2 : 0;
     const LevelSums* f = &fea[e];
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
-    LevelSums::Line b_line{0.0, 0.0, 0.0};
-    LevelSums::Line f_line{0.0, 0.0, 0.0};
-    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, b_line)) {
+    own_feature[e] = f == &fea[e];
+    EdgeLevels& level = levels[e];
+    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, level.substrate)) {
       if (fallback == nullptr) return false;
-      b_line.mean_v = fallback->substrate;
+      level.substrate.mean_v = fallback->substrate;
     }
     if (f->n >= 1) {
-      f_line = level_line(*f, lo[e], hi[e], f == &fea[e]);
+      level.feature = level_line(*f, lo[e], hi[e], own_feature[e]);
     } else if (fallback != nullptr) {
-      f_line.mean_v = fallback->feature;
+      level.feature.mean_v = fallback->feature;
     } else {
       return false;
     }
+    // Own: as substrate_line() takes an edge's own line.
+    level.substrate_samples = sub[e].n >= 2 && !crowded[e] ? sub[e].n : 0;
+    level.feature_samples = own_feature[e] ? fea[e].n : 0;
+  }
+  const std::array<double, 2> relative_slope = shading_slopes(lines, levels, lo, hi, h_, shading_k);
+  for (std::size_t e = 0; e < 4; ++e) {
+    const std::size_t count_e = n[e];
+    LevelSums::Line b_line = levels[e].substrate;
+    LevelSums::Line f_line = levels[e].feature;
     const std::size_t base = w_.stride * e;
     double* s = w_.s + base;
     double* t = w_.t + base;
@@ -364,6 +440,12 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
       if (lines[e].inliers < 3) return false;
       continue;
     }
+    // The shading across (shading_slopes()): both levels less Δ/(2h), Δ = (g₊ - g₋)·S the window
+    // sum's shortfall, g = d ln V / dt times each level.
+    const double across = relative_slope[e / 2] * (f_line.mean_v - b_line.mean_v) * shading_k *
+                          (kFeatureAfter[e] ? 0.5 : -0.5) / h_;
+    b_line.mean_v -= across;
+    f_line.mean_v -= across;
     // The level lines are linear in s: when their gap is wide and of one sign at both ends, no
     // point falls back to the global levels.
     const double s_first = fast[e] ? lo[e] : s[0];
@@ -375,7 +457,7 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     first[e] = static_cast<int>(base);
     count[e] = static_cast<int>(count_e);
     // Both levels the edge's own: the pixel locking's model holds (pixel_locking.hpp).
-    const bool own_levels = !crowded[e] && f == &fea[e];
+    const bool own_levels = !crowded[e] && own_feature[e];
     if (fast[e]) {
       if (wide) {
         if (!fast_edge(e, lines[e], lo[e], step, count_e, b_line, f_line, own_levels ? gain : 0.0,

@@ -28,6 +28,16 @@
 // (detect_accuracy, blur σ 1.5 px, when this was introduced: RMS 0.0298 px that way, 0.0125 px
 // this way).
 //
+// Shading across an edge: the level lines follow the shading along each edge, but a window's sum
+// is taken against levels constant across it on each side. Where a factor V (vignetting) slopes
+// across the edge, the sum falls short of that model's by (g₊ - g₋)·S, g the levels' slopes
+// across and S from the window, the level regions and the blur (pixel_locking.hpp), and the
+// edge moves by that over the contrast: inward on the dim side. d ln V / dt comes from the levels of the two parallel edges
+// (shading_slopes()), and both levels are lowered by Δ/(2h) before the positions
+// (detect_accuracy, when this was introduced: "vignetting 30 %" RMS 0.0101 → 0.0083 px,
+// "vignetting 60 %" 0.0169 → 0.0095 px; every unshaded scene unchanged to the fourth decimal but
+// "noise σ 8", 0.0240 → 0.0241 px).
+//
 // Pixel locking: the end pixels of a window and of its level regions, taken as uniform, make the
 // position err with the window's sub-pixel phase (pixel_locking.hpp). Where the model holds (2h
 // whole, every window and level pixel inside the image, both levels the edge's own), each
@@ -200,7 +210,8 @@ class EdgePass {
         w_(scratch),
         locking_(locking != nullptr && locking->applies() && locking->window_px() == window_px
                      ? locking
-                     : nullptr) {}
+                     : nullptr),
+        sharp_shading_(PixelLocking::model_shading(0.0, window_px)) {}
 
   // `lines` in (the windows' centres), refitted lines out; `first`/`count` give each edge's
   // points in the scratch arrays (s, t). `fallback`: the levels for a profile whose local levels
@@ -329,6 +340,7 @@ class EdgePass {
   double m_;
   Scratch w_;
   const PixelLocking* locking_;
+  double sharp_shading_;  // S of a sharp edge (pixel_locking.hpp), where the blur is unknown
   // Per edge: inner_edge() left first - final, whole + final and u0 + ½ + h in outside, sums and
   // half (else the window sum, zero and h).
   std::array<bool, 4> packed_{};

@@ -39,6 +39,16 @@ double region(double a, double c, double e, double sigma) noexcept {
   return total;
 }
 
+// ∫_0^u x·(Φ(x/σ) - ½) dx, the first moment of a step blurred by a Gaussian of σ px (σ not
+// positive: the sharp step's u²/4).
+double step_moment(double u, double sigma) noexcept {
+  if (!(sigma > 0.0)) return 0.25 * u * u;
+  const double a = u / sigma;
+  const double odd = 0.5 * std::erf(a / std::numbers::sqrt2);  // Φ(a) - ½
+  const double pdf = std::exp(-0.5 * a * a) / std::sqrt(2.0 * std::numbers::pi);
+  return 0.5 * u * u * odd - 0.5 * sigma * sigma * (odd - a * pdf);
+}
+
 }  // namespace
 
 double PixelLocking::model_error(double sigma_px, double window_px, double w) noexcept {
@@ -63,6 +73,15 @@ double PixelLocking::model_ratio(double sigma_px, int reach_px, double phase) no
   return sum_sq / (span * span);
 }
 
+double PixelLocking::model_shading(double sigma_px, double window_px) noexcept {
+  const double sigma = std::isfinite(sigma_px) && sigma_px > 0.0
+                           ? std::sqrt(sigma_px * sigma_px + 1.0 / 12.0)
+                           : 0.0;
+  const double h = window_px;
+  const double gh = step_moment(h, sigma);
+  return 2.0 * h / kLevelPx * (step_moment(h + kLevelPx, sigma) - gh) - 2.0 * gh;
+}
+
 PixelLocking::PixelLocking(double window_px) noexcept
     : h_(window_px),
       reach_(0),
@@ -78,6 +97,7 @@ PixelLocking::PixelLocking(double window_px) noexcept
     const double sigma = std::exp(log_sigma);
     log_sigma_[static_cast<std::size_t>(i)] = log_sigma;
     gain_[static_cast<std::size_t>(i)] = model_error(sigma, h_, 0.25) / shape(0.25);
+    shading_[static_cast<std::size_t>(i)] = model_shading(sigma, h_);
     double ratio = 0.0;
     for (int k = 0; k < kPhases; ++k)
       ratio += model_ratio(sigma, reach_, -0.5 + (k + 0.5) / kPhases);
@@ -103,15 +123,16 @@ double PixelLocking::blur_from_ratio(double ratio) const noexcept {
   return std::exp(log_sigma_[i] + f * (log_sigma_[i + 1] - log_sigma_[i]));
 }
 
-double PixelLocking::gain(double sigma_px) const noexcept {
-  if (!applies_) return 0.0;
+PixelLocking::Gains PixelLocking::gains(double sigma_px) const noexcept {
+  if (!applies_ || !(sigma_px > 0.0)) return {0.0, model_shading(0.0, h_)};
   const double x =
       std::clamp(std::log(std::max(sigma_px, kMinSigma)), log_sigma_.front(), log_sigma_.back());
   const double step = (log_sigma_.back() - log_sigma_.front()) / (kSigmas - 1);
   const auto i = std::min(static_cast<std::size_t>((x - log_sigma_.front()) / step),
                           static_cast<std::size_t>(kSigmas - 2));
   const double f = (x - log_sigma_[i]) / step;
-  return gain_[i] + f * (gain_[i + 1] - gain_[i]);
+  return {gain_[i] + f * (gain_[i + 1] - gain_[i]),
+          shading_[i] + f * (shading_[i + 1] - shading_[i])};
 }
 
 }  // namespace kiloservo::detect

@@ -618,6 +618,38 @@ TEST(FeatureDetector, AFrameLitEvenlyEnoughKeepsTheGlobalThreshold) {
   }
 }
 
+// Shading across an edge: 40 % vignetting falls by up to 0.17 % a pixel near the border of a
+// 640 × 480 frame. The area positions took each side's level as constant across its window, and
+// pulled the features more than 200 px from the frame's centre towards it, by 0.008 px on
+// average, noise-free (now 0.002 px): the levels' slope across the edges now comes from the two
+// sides of the feature.
+TEST(FeatureDetector, VignettingDoesNotPullTheCentresTowardsTheFramesCentre) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.optics.vignetting = 0.4;
+  scene.sensor.read_noise_grey = 0.0;
+  const Rendered r = render(scene, {13.0, 7.0});
+  const DetectorConfig config;
+  DetectorWorkspace ws(config, r.image.width(), r.image.height());
+  ASSERT_EQ(detect(r.image.view(), config, ws), DetectStatus::ok);
+  ASSERT_EQ(ws.features().size(), r.truth.size());
+  const Vec2 middle{0.5 * (scene.camera.width_px - 1), 0.5 * (scene.camera.height_px - 1)};
+  double outward = 0.0;  // Σ of the errors' components away from the frame's centre, far out
+  int far = 0;
+  for (const auto& t : r.truth) {
+    const Vec2 from_middle = t.centre_px - middle;
+    if (norm(from_middle) < 200.0) continue;
+    const Feature* f = &ws.features()[0];
+    for (const auto& g : ws.features())
+      if (norm(g.centre_px - t.centre_px) < norm(f->centre_px - t.centre_px)) f = &g;
+    outward += dot(f->centre_px - t.centre_px, from_middle) / norm(from_middle);
+    ++far;
+  }
+  ASSERT_GE(far, 20);
+  EXPECT_LT(std::abs(outward / far), 0.003) << far << " features";
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by

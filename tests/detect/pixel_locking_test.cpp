@@ -14,6 +14,40 @@
 namespace kiloservo::detect {
 namespace {
 
+// S, the window's response to shading across an edge, against the pass's sums integrated
+// numerically: a step of contrast 1 at the window's centre, blurred by a Gaussian of σ' (σ and the
+// pixel's box), under a factor 1 + g·u. The window sum less h·(both level regions' means) falls
+// short of the unshaded one's by g·S to first order in g.
+TEST(PixelLocking, TheShadingResponseIsTheWindowsFirstMomentShortfall) {
+  const double h = 2.0;
+  for (const double sigma : {0.0, 0.5, 0.8, 1.5, 2.5}) {
+    const double blur = sigma > 0.0 ? std::sqrt(sigma * sigma + 1.0 / 12.0) : 0.0;
+    const auto grey = [&](double u, double g) {
+      const double step = blur > 0.0 ? 0.5 * std::erfc(-u / (blur * std::sqrt(2.0))) : u > 0.0;
+      return (1.0 + g * u) * (0.25 + step);  // substrate 0.25, feature 1.25
+    };
+    const auto integral = [&](double a, double b, double g) {  // midpoint rule, fine steps
+      constexpr int kSteps = 20000;
+      double sum = 0.0;
+      for (int k = 0; k < kSteps; ++k) sum += grey(a + (b - a) * (k + 0.5) / kSteps, g);
+      return sum * (b - a) / kSteps;
+    };
+    const auto shortfall = [&](double g) {
+      const double low = integral(-h - 2.0, -h, g) / 2.0, high = integral(h, h + 2.0, g) / 2.0;
+      return integral(-h, h, g) - h * (low + high);
+    };
+    const double g = 1e-3;
+    const double measured = (shortfall(0.0) - shortfall(g)) / g;
+    EXPECT_NEAR(PixelLocking::model_shading(sigma, h), measured, 2e-3) << "sigma " << sigma;
+  }
+  EXPECT_NEAR(PixelLocking::model_shading(0.0, 2.0), 4.0, 1e-12);  // h²/2 + h
+  // The table, between its nodes (to 0.05 %), and where the model does not apply (a sharp edge's).
+  const PixelLocking locking(2.0);
+  EXPECT_NEAR(locking.gains(0.8).shading, PixelLocking::model_shading(0.8, 2.0), 2e-3);
+  EXPECT_NEAR(locking.gains(1.5).shading, PixelLocking::model_shading(1.5, 2.0), 2e-3);
+  EXPECT_EQ(PixelLocking(2.3).gains(0.8).shading, PixelLocking::model_shading(0.0, 2.3));
+}
+
 TEST(PixelLocking, TheModelErrsWithTheWindowPhaseAsKTimesTheShape) {
   const PixelLocking locking(2.0);
   ASSERT_TRUE(locking.applies());

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// The pixel locking of the area edge position, and the blur that sets it.
+// The pixel locking of the area edge position, the blur that sets it, and the window's response
+// to shading across an edge.
 //
 // The edge pass (src/detect/edge_pass.hpp) integrates a window [t - h, t + h] across an edge,
 // and level regions of 2 px beyond its ends, with the pixels that those ends cut taken as
@@ -17,6 +18,13 @@
 // σ comes from the edge's own profiles: ρ = Σ (v[k + 1] - v[k])² / (v[R] - v[-R])² over the pixels
 // k = -R .. R about the one nearest the edge, R = ⌈h⌉ + 1, falls as σ grows; the table holds it
 // averaged over the edge's phase, and blur_from_ratio() inverts it.
+//
+// The same window model gives the edge pass its correction for shading across an edge
+// (edge_pass.hpp): with the levels on the two sides sloping by g₋ and g₊ grey/px across it, the
+// window sum less h·(both level regions' means) falls short of the constant-level model's by
+// (g₊ - g₋)·S(σ), S = h(G(h + 2) - G(h)) - 2G(h) with G(u) = ∫_0^u x·(Φ(x/σ') - ½) dx, σ'² = σ²
+// + 1/12 (the pixel's box): h²/2 + h for a sharp edge; with h = 2, 4.34 px² at σ 0.8 and 4.47
+// px² at σ 1.5 (the window truncates the blur: h²/2 + h + σ'²/2 only where h is a few σ').
 //
 // Set-up: the constructor computes the tables (erf and exp, no allocation); every lookup after is
 // noexcept and allocation-free.
@@ -41,8 +49,14 @@ class PixelLocking {
   // σ in px from a measured ratio ρ (clamped to the table's range, 0.1 .. 4 px; NaN where the
   // model does not apply).
   [[nodiscard]] double blur_from_ratio(double ratio) const noexcept;
-  // K(σ), interpolated in log σ (clamped to the table's range; 0 where the model does not apply).
-  [[nodiscard]] double gain(double sigma_px) const noexcept;
+  // K(σ) and S(σ), interpolated in log σ (clamped to the table's range; where the model does
+  // not apply K is 0 and S the sharp edge's).
+  struct Gains {
+    double locking;  // K
+    double shading;  // S, px²
+  };
+  [[nodiscard]] Gains gains(double sigma_px) const noexcept;
+  [[nodiscard]] double gain(double sigma_px) const noexcept { return gains(sigma_px).locking; }
 
   static double shape(double w) noexcept { return (w - 0.5) * w * (1.0 - w); }
 
@@ -51,6 +65,8 @@ class PixelLocking {
   // edge at sub-pixel phase `phase` (-½ .. ½ from the nearest pixel's centre).
   static double model_error(double sigma_px, double window_px, double w) noexcept;
   static double model_ratio(double sigma_px, int reach_px, double phase) noexcept;
+  // S for the optics' blur `sigma_px` (NaN or 0: a sharp edge).
+  static double model_shading(double sigma_px, double window_px) noexcept;
 
  private:
   static constexpr int kSigmas = 64;
@@ -59,6 +75,7 @@ class PixelLocking {
   bool applies_;
   std::array<double, kSigmas> log_sigma_{};
   std::array<double, kSigmas> gain_{};
+  std::array<double, kSigmas> shading_{};
   std::array<double, kSigmas> ratio_{};  // falling with σ
 };
 
