@@ -409,10 +409,6 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     if (f->n < 2) f = fea[other].n >= fea[other + 1].n ? &fea[other] : &fea[other + 1];
     own_feature[e] = f == &fea[e];
     EdgeLevels& level = levels[e];
-    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, level.substrate)) {
-      if (fallback == nullptr) return false;
-      level.substrate.mean_v = fallback->substrate;
-    }
     if (f->n >= 1) {
       level.feature = level_line(*f, lo[e], hi[e], own_feature[e]);
     } else if (fallback != nullptr) {
@@ -420,11 +416,22 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
     } else {
       return false;
     }
-    // Own: as substrate_line() takes an edge's own line.
-    level.substrate_samples = sub[e].n >= 2 && !crowded[e] ? sub[e].n : 0;
     level.feature_samples = own_feature[e] ? fea[e].n : 0;
+    // An edge clear of neighbours has its own substrate line (substrate_line()'s first choice).
+    if (sub[e].n >= 2 && !crowded[e]) {
+      level.substrate = level_line(sub[e], lo[e], hi[e], true);
+      level.substrate_samples = sub[e].n;
+    }
   }
   const std::array<double, 2> relative_slope = shading_slopes(lines, levels, lo, hi, h_, shading_k);
+  for (std::size_t e = 0; e < 4; ++e) {
+    if (levels[e].substrate_samples > 0) continue;
+    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, relative_slope[e / 2],
+                        relative_slope[1 - e / 2], levels[e].substrate)) {
+      if (fallback == nullptr) return false;
+      levels[e].substrate.mean_v = fallback->substrate;
+    }
+  }
   for (std::size_t e = 0; e < 4; ++e) {
     const std::size_t count_e = n[e];
     LevelSums::Line b_line = levels[e].substrate;
@@ -494,6 +501,7 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
                               const std::array<LevelSums, 4>& sub,
                               const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
                               const std::array<int, 4>& hi, double gap_substrate,
+                              double shading_slope, double along_slope,
                               LevelSums::Line& out) const noexcept {
   const auto line_of = [&](std::size_t k, bool linear) {
     return level_line(sub[k], lo[k], hi[k], linear);
@@ -507,6 +515,13 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
   // along it: the substrate's shading (vignetting) across the feature is kept.
   const std::size_t other = kAlongX[e] ? 2 : 0;
   const double t_e = lines[e].at(0.5 * (lo[e] + hi[e]));
+  // A perpendicular edge's level, taken some 6 px inside the feature (h + 1 px and the corner
+  // margin from this edge's substrate region), is carried there by the shading's slope across
+  // this edge (d ln V / dt: shading_slopes()). The opposite edge's line is not: some 70 px away,
+  // the slope's noise outweighs the shading (carried, an unshaded dark-on-bright frame's largest
+  // error in detect_accuracy went from 0.024 to 0.048 px).
+  const double region = t_e + (kFeatureAfter[e] ? -1.0 : 1.0) * (h_ + 1.0);
+  const auto carried = [&](double from) { return std::exp(shading_slope * (region - from)); };
   double at_s[2] = {}, value[2] = {};
   int found = 0;
   for (const std::size_t k : {other, other + 1}) {
@@ -515,7 +530,8 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     // At the end of that edge's samples, not beyond (the corner margin). Nearer their middle it
     // would be less noisy but miss the shading: with 30 % vignetting the substrate falls by ~3
     // grey over half a feature's width near the image border, 0.03 px on an edge.
-    value[found] = line_of(k, true).at(std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]));
+    const double at = std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]);
+    value[found] = line_of(k, true).at(at) * carried(at);
     ++found;
   }
   if (found == 2 && std::abs(at_s[1] - at_s[0]) >= 1.0) {
@@ -524,7 +540,12 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     return true;
   }
   if (found >= 1) {
-    out = {0.0, found == 2 ? 0.5 * (value[0] + value[1]) : value[0], 0.0};
+    // One level (or two too close to slope between): the shading's slope along this edge, from
+    // the perpendicular pair (d ln V / ds), times it. Held constant along a 64 px edge near the
+    // border of a 320 × 240 frame with 40 % vignetting, it had moved the edge by 0.45 px.
+    const double mean = found == 2 ? 0.5 * (value[0] + value[1]) : value[0];
+    const double at = found == 2 ? 0.5 * (at_s[0] + at_s[1]) : at_s[0];
+    out = {at, mean, mean * along_slope};
     return true;
   }
   if (clear(e ^ 1u)) {  // the opposite edge's, along the same axis

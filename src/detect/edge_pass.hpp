@@ -36,7 +36,9 @@
 // (shading_slopes()), and both levels are lowered by Δ/(2h) before the positions
 // (detect_accuracy, when this was introduced: "vignetting 30 %" RMS 0.0101 → 0.0083 px,
 // "vignetting 60 %" 0.0169 → 0.0095 px; every unshaded scene unchanged to the fourth decimal but
-// "noise σ 8", 0.0240 → 0.0241 px).
+// "noise σ 8", 0.0240 → 0.0241 px). The same slopes carry a substrate level that an edge borrows
+// from the perpendicular ones (substrate_line()) to where it is used ("vignetting 60 %" RMS 0.0095
+// → 0.0086 px, largest error 0.072 → 0.036 px).
 //
 // Pixel locking: the end pixels of a window and of its level regions, taken as uniform, make the
 // position err with the window's sub-pixel phase (pixel_locking.hpp). Where the model holds (2h
@@ -288,12 +290,14 @@ class EdgePass {
 
   // Edge e's substrate level along it: its own level line where it is clear of neighbours
   // (neighbour_beyond()), else from the clear edges of the feature — the perpendicular pair's lines
-  // where they meet it, or the opposite edge's — else its own or, without samples of its own,
-  // the perpendicular pair's mean. False if there are no samples at all.
+  // where they meet it, carried to it by the shading's slopes (`shading_slope`, d ln V / dt
+  // across it, and `along_slope`, d ln V / ds: shading_slopes()), or the opposite edge's — else
+  // its own or, without samples of its own, the perpendicular pair's mean. False if there are no
+  // samples at all.
   bool substrate_line(std::size_t e, const EdgeLine* lines, const std::array<LevelSums, 4>& sub,
                       const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
-                      const std::array<int, 4>& hi, double gap_substrate,
-                      LevelSums::Line& out) const noexcept;
+                      const std::array<int, 4>& hi, double gap_substrate, double shading_slope,
+                      double along_slope, LevelSums::Line& out) const noexcept;
 
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

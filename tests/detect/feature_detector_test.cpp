@@ -650,6 +650,22 @@ TEST(FeatureDetector, VignettingDoesNotPullTheCentresTowardsTheFramesCentre) {
   EXPECT_LT(std::abs(outward / far), 0.003) << far << " features";
 }
 
+// 60 % vignetting on the strip, noise-free: an edge with no substrate level of its own (a
+// neighbour close, or the image border) borrows one from the perpendicular edges, taken some
+// 6 px inside the feature and once held constant along the edge; both now follow the shading
+// (the largest error over these 40 frames 0.069 → 0.028 px, the RMS 0.0085 → 0.0058 px).
+TEST(FeatureDetector, BorrowedSubstrateLevelsFollowTheShading) {
+  sim::SceneConfig scene;
+  scene.optics.vignetting = 0.6;
+  scene.sensor.read_noise_grey = 0.0;
+  const std::vector<double> errors = detection_errors(scene, 40, [](int k) {
+    return Vec2{7.3 * k, 3.1 * k};
+  });
+  ASSERT_GT(errors.size(), 350u);
+  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.035);
+  EXPECT_LT(rms(errors), 0.0075);
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by
