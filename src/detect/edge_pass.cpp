@@ -340,7 +340,7 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   // No edge with the substrate clear beyond it: the gaps are measured whole (gap_positions()).
   bool all_crowded = true;
   for (std::size_t e = 0; e < 4; ++e) all_crowded = all_crowded && crowded[e];
-  double gain = 0.0;  // K(σ) of the pixel locking
+  double gain = 0.0;                  // K(σ) of the pixel locking
   double shading_k = sharp_shading_;  // S(σ) (pixel_locking.hpp): a sharp edge's, σ unknown
   if (locking_ != nullptr) {
     if (std::isnan(blur.sigma_px)) {

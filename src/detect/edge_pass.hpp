@@ -32,9 +32,9 @@
 // is taken against levels constant across it on each side. Where a factor V (vignetting) slopes
 // across the edge, the sum falls short of that model's by (g₊ - g₋)·S, g the levels' slopes
 // across and S from the window, the level regions and the blur (pixel_locking.hpp), and the
-// edge moves by that over the contrast: inward on the dim side. d ln V / dt comes from the levels of the two parallel edges
-// (shading_slopes()), and both levels are lowered by Δ/(2h) before the positions
-// (detect_accuracy, when this was introduced: "vignetting 30 %" RMS 0.0101 → 0.0083 px,
+// edge moves by that over the contrast: inward on the dim side. d ln V / dt comes from the levels
+// of the two parallel edges (shading_slopes()), and both levels are lowered by Δ/(2h) before the
+// positions (detect_accuracy, when this was introduced: "vignetting 30 %" RMS 0.0101 → 0.0083 px,
 // "vignetting 60 %" 0.0169 → 0.0095 px; every unshaded scene unchanged to the fourth decimal but
 // "noise σ 8", 0.0240 → 0.0241 px). The same slopes carry a substrate level that an edge borrows
 // from the perpendicular ones (substrate_line()) to where it is used ("vignetting 60 %" RMS 0.0095

@@ -74,9 +74,8 @@ double PixelLocking::model_ratio(double sigma_px, int reach_px, double phase) no
 }
 
 double PixelLocking::model_shading(double sigma_px, double window_px) noexcept {
-  const double sigma = std::isfinite(sigma_px) && sigma_px > 0.0
-                           ? std::sqrt(sigma_px * sigma_px + 1.0 / 12.0)
-                           : 0.0;
+  const double sigma =
+      std::isfinite(sigma_px) && sigma_px > 0.0 ? std::sqrt(sigma_px * sigma_px + 1.0 / 12.0) : 0.0;
   const double h = window_px;
   const double gh = step_moment(h, sigma);
   return 2.0 * h / kLevelPx * (step_moment(h + kLevelPx, sigma) - gh) - 2.0 * gh;
