@@ -618,7 +618,7 @@ TEST(FeatureDetector, AFrameLitEvenlyEnoughKeepsTheGlobalThreshold) {
   }
 }
 
-// Shading across an edge: 40 % vignetting falls by up to 0.17 % a pixel near the border of a
+// Shading across an edge: 40 % vignetting falls by 0.1 to 0.3 % a pixel near the border of a
 // 640 × 480 frame. The area positions took each side's level as constant across its window, and
 // pulled the features more than 200 px from the frame's centre towards it, by 0.008 px on
 // average, noise-free (now 0.002 px): the levels' slope across the edges now comes from the two
