@@ -123,7 +123,7 @@ double PixelLocking::blur_from_ratio(double ratio) const noexcept {
 }
 
 PixelLocking::Gains PixelLocking::gains(double sigma_px) const noexcept {
-  if (!applies_ || !(sigma_px > 0.0)) return {0.0, model_shading(0.0, h_)};
+  if (!applies_ || std::isnan(sigma_px)) return {0.0, model_shading(0.0, h_)};
   const double x =
       std::clamp(std::log(std::max(sigma_px, kMinSigma)), log_sigma_.front(), log_sigma_.back());
   const double step = (log_sigma_.back() - log_sigma_.front()) / (kSigmas - 1);

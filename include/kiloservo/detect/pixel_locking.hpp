@@ -50,7 +50,7 @@ class PixelLocking {
   // model does not apply).
   [[nodiscard]] double blur_from_ratio(double ratio) const noexcept;
   // K(σ) and S(σ), interpolated in log σ (clamped to the table's range; where the model does
-  // not apply K is 0 and S the sharp edge's).
+  // not apply, or σ is NaN, K is 0 and S the sharp edge's).
   struct Gains {
     double locking;  // K
     double shading;  // S, px²
