@@ -236,12 +236,6 @@ LevelSums::Line level_line(const LevelSums& sums, int lo, int hi, bool linear) n
   return sums.line(linear, std::max(4.0, range * range / 25.0));
 }
 
-// An edge's two level lines, and the samples behind each where they are the edge's own (else 0).
-struct EdgeLevels {
-  LevelSums::Line substrate{0.0, 0.0, 0.0}, feature{0.0, 0.0, 0.0};
-  std::int64_t substrate_samples = 0, feature_samples = 0;
-};
-
 // The shading's relative slope across a pair of parallel edges, d ln V / dt (t from the first
 // edge to the second), from the levels beyond both (the substrate's, where neither is crowded)
 // and between them (the feature's): each pair of levels gives (v₂ - v₁) / (distance · mean),
@@ -417,7 +411,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
       return false;
     }
     level.feature_samples = own_feature[e] ? fea[e].n : 0;
-    // An edge clear of neighbours has its own substrate line (substrate_line()'s first choice).
+    // An edge clear of neighbours has its own substrate line; the others borrow one after the
+    // shading's slopes are known (borrowed_substrate()).
     if (sub[e].n >= 2 && !crowded[e]) {
       level.substrate = level_line(sub[e], lo[e], hi[e], true);
       level.substrate_samples = sub[e].n;
@@ -426,8 +421,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   const std::array<double, 2> relative_slope = shading_slopes(lines, levels, lo, hi, h_, shading_k);
   for (std::size_t e = 0; e < 4; ++e) {
     if (levels[e].substrate_samples > 0) continue;
-    if (!substrate_line(e, lines, sub, crowded, lo, hi, gap_substrate, relative_slope[e / 2],
-                        relative_slope[1 - e / 2], levels[e].substrate)) {
+    if (!borrowed_substrate(e, lines, levels, sub, lo, hi, gap_substrate, relative_slope[e / 2],
+                            relative_slope[1 - e / 2], levels[e].substrate)) {
       if (fallback == nullptr) return false;
       levels[e].substrate.mean_v = fallback->substrate;
     }
@@ -497,20 +492,16 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   return true;
 }
 
-bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
-                              const std::array<LevelSums, 4>& sub,
-                              const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
-                              const std::array<int, 4>& hi, double gap_substrate,
-                              double shading_slope, double along_slope,
-                              LevelSums::Line& out) const noexcept {
+bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
+                                  const std::array<EdgeLevels, 4>& levels,
+                                  const std::array<LevelSums, 4>& sub, const std::array<int, 4>& lo,
+                                  const std::array<int, 4>& hi, double gap_substrate,
+                                  double shading_slope, double along_slope,
+                                  LevelSums::Line& out) const noexcept {
   const auto line_of = [&](std::size_t k, bool linear) {
     return level_line(sub[k], lo[k], hi[k], linear);
   };
-  const auto clear = [&](std::size_t k) { return sub[k].n >= 2 && !crowded[k]; };
-  if (clear(e)) {
-    out = line_of(e, true);
-    return true;
-  }
+  const auto clear = [&](std::size_t k) { return levels[k].substrate_samples > 0; };
   // The perpendicular pair's level lines where they meet this edge (its middle), joined by a line
   // along it: the substrate's shading (vignetting) across the feature is kept.
   const std::size_t other = kAlongX[e] ? 2 : 0;
@@ -531,7 +522,7 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     // would be less noisy but miss the shading: with 30 % vignetting the substrate falls by ~3
     // grey over half a feature's width near the image border, 0.03 px on an edge.
     const double at = std::clamp(t_e, 1.0 * lo[k], 1.0 * hi[k]);
-    value[found] = line_of(k, true).at(at) * carried(at);
+    value[found] = levels[k].substrate.at(at) * carried(at);
     ++found;
   }
   if (found == 2 && std::abs(at_s[1] - at_s[0]) >= 1.0) {
@@ -549,7 +540,7 @@ bool EdgePass::substrate_line(std::size_t e, const EdgeLine* lines,
     return true;
   }
   if (clear(e ^ 1u)) {  // the opposite edge's, along the same axis
-    out = line_of(e ^ 1u, true);
+    out = levels[e ^ 1u].substrate;
     return true;
   }
   // No edge clear of neighbours: the gaps' deepest level where they were measured, else the

@@ -9,7 +9,7 @@
 // the edge (vignetting); each profile gives the area edge position (subpixel_edge.hpp) and
 // fit_edge_line() the new line. An edge without level samples of its own (at the image border),
 // or with a neighbouring feature so close that its blur reaches the substrate's level region,
-// takes its substrate level from the feature's edges that are clear (substrate_line()).
+// takes its substrate level from the feature's edges that are clear (borrowed_substrate()).
 //
 // A feature with no edge clear (a dense pattern, gaps of a few px on every side) has no clear
 // substrate to borrow. Its gaps are then measured whole (Gap, gap_positions()): the light missing
@@ -37,8 +37,8 @@
 // positions (detect_accuracy, when this was introduced: "vignetting 30 %" RMS 0.0101 → 0.0083 px,
 // "vignetting 60 %" 0.0169 → 0.0095 px; every unshaded scene unchanged to the fourth decimal but
 // "noise σ 8", 0.0240 → 0.0241 px). The same slopes carry a substrate level that an edge borrows
-// from the perpendicular ones (substrate_line()) to where it is used ("vignetting 60 %" RMS 0.0095
-// → 0.0086 px, largest error 0.072 → 0.036 px).
+// from the perpendicular ones (borrowed_substrate()) to where it is used ("vignetting 60 %" RMS
+// 0.0095 → 0.0086 px, largest error 0.072 → 0.036 px).
 //
 // Pixel locking: the end pixels of a window and of its level regions, taken as uniform, make the
 // position err with the window's sub-pixel phase (pixel_locking.hpp). Where the model holds (2h
@@ -145,6 +145,13 @@ struct LevelSums {
     if (!linear || n < 8 || var < min_var) return {ms, mv, 0.0};
     return {ms, mv, (sv / dn - ms * mv) / var};
   }
+};
+
+// An edge's two level lines for its positions, and the samples behind each where they are the
+// edge's own (else 0: borrowed, or the fallback's).
+struct EdgeLevels {
+  LevelSums::Line substrate{0.0, 0.0, 0.0}, feature{0.0, 0.0, 0.0};
+  std::int64_t substrate_samples = 0, feature_samples = 0;
 };
 
 // What lies beyond an edge's substrate level region (EdgePass::neighbour_beyond()): clear, a
@@ -288,16 +295,17 @@ class EdgePass {
                                            const LevelSums& sub,
                                            const LevelSums& fea) const noexcept;
 
-  // Edge e's substrate level along it: its own level line where it is clear of neighbours
-  // (neighbour_beyond()), else from the clear edges of the feature — the perpendicular pair's lines
-  // where they meet it, carried to it by the shading's slopes (`shading_slope`, d ln V / dt
+  // The substrate level along edge e, which has no clear one of its own (neighbour_beyond()),
+  // from the clear edges of the feature (`levels`: their own lines) — the perpendicular pair's
+  // lines where they meet it, carried to it by the shading's slopes (`shading_slope`, d ln V / dt
   // across it, and `along_slope`, d ln V / ds: shading_slopes()), or the opposite edge's — else
-  // its own or, without samples of its own, the perpendicular pair's mean. False if there are no
-  // samples at all.
-  bool substrate_line(std::size_t e, const EdgeLine* lines, const std::array<LevelSums, 4>& sub,
-                      const std::array<bool, 4>& crowded, const std::array<int, 4>& lo,
-                      const std::array<int, 4>& hi, double gap_substrate, double shading_slope,
-                      double along_slope, LevelSums::Line& out) const noexcept;
+  // its own samples or, without any, the perpendicular pair's mean. False if there are no samples
+  // at all.
+  bool borrowed_substrate(std::size_t e, const EdgeLine* lines,
+                          const std::array<EdgeLevels, 4>& levels,
+                          const std::array<LevelSums, 4>& sub, const std::array<int, 4>& lo,
+                          const std::array<int, 4>& hi, double gap_substrate, double shading_slope,
+                          double along_slope, LevelSums::Line& out) const noexcept;
 
   // The per-profile path: window_sum() and the level pixels, each checked against the image.
   void general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

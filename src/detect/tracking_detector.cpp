@@ -175,6 +175,9 @@ struct TrackingAccess {
     const double s = std::abs(slope) * c;
     return {0.5 * (w * c + h * s), 0.5 * (w * s + h * c)};
   }
+  static Vec2 half_extent(const Feature& f, const EdgeLine& top) noexcept {
+    return half_extent(f.width_px, f.height_px, top.c1);
+  }
   static Vec2 half_extent(const Track& t) noexcept { return t.half_extent_px; }
 
   static bool inside(ConstGrayView image, Vec2 centre, Vec2 half, double margin) noexcept {
@@ -256,7 +259,7 @@ struct TrackingAccess {
     t.centre_px = f.centre_px;
     t.width_px = f.width_px;
     t.height_px = f.height_px;
-    t.half_extent_px = half_extent(f.width_px, f.height_px, t.lines[kTop].c1);
+    t.half_extent_px = half_extent(f, t.lines[kTop]);
     ws.next_[count] = t;
     ws.features_[count] = f;
     ++count;
@@ -322,7 +325,7 @@ struct TrackingAccess {
       Track t;
       Feature f;
       if (enter_predicted(image, site, like, config, ws, t, f) &&
-          inside(image, f.centre_px, half_extent(f.width_px, f.height_px, t.lines[kTop].c1), 1.0)) {
+          inside(image, f.centre_px, half_extent(f, t.lines[kTop]), 1.0)) {
         return join(t, f, ws, count);
       }
     }
@@ -399,7 +402,7 @@ struct TrackingAccess {
       track.centre_px = fitted.centre_px;
       track.width_px = fitted.width_px;
       track.height_px = fitted.height_px;
-      track.half_extent_px = half_extent(fitted.width_px, fitted.height_px, track.lines[kTop].c1);
+      track.half_extent_px = half_extent(fitted, track.lines[kTop]);
       if (ws.track_count_ < ws.tracks_.size()) ws.tracks_[ws.track_count_++] = track;
     }
     // Sites next to a track, well inside the view, without a feature: missing features.
