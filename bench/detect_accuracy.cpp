@@ -121,6 +121,12 @@ std::vector<Scene> scenes() {
     s.pattern.offset_x_um = 60.0;
     s.pattern.offset_y_um = 60.0;
     out.push_back({"squares 640×480", s, 10});
+    // Soft focus, shaded and turned: the edge windows widen with the blur (edge_window.hpp).
+    auto soft = s;
+    soft.optics.blur_sigma_px = 2.5;
+    soft.optics.vignetting = 0.3;
+    soft.camera.rotation_deg = 2.0;
+    out.push_back({"squares 640×480, blur σ 2.5, vignetting 30 %, rotation 2°", soft, 10});
     // Far beyond the ±5° a setup would be aligned to: rotated rectangles and squares.
     s.camera.rotation_deg = 30.0;
     out.push_back({"squares 640×480, rotation 30°", s, 10});

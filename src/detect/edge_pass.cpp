@@ -338,8 +338,17 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   double shading_k = sharp_shading_;  // S(σ) (pixel_locking.hpp): a sharp edge's, σ unknown
   if (locking_ != nullptr) {
     if (std::isnan(blur.sigma_px)) {
+      // On the edges clear of neighbours; where none is, on every edge inside the image: a
+      // neighbour within the profile's reach makes the ratio larger and σ smaller, and a blur
+      // whose own tails made every edge look crowded to the smallest window is measured so
+      // (and its feature gets a wider window: edge_window.hpp).
       std::array<bool, 4> use{};
-      for (std::size_t e = 0; e < 4; ++e) use[e] = (fast[e] || inner[e]) && !crowded[e];
+      bool any = false;
+      for (std::size_t e = 0; e < 4; ++e) {
+        use[e] = (fast[e] || inner[e]) && !crowded[e];
+        any = any || use[e];
+      }
+      for (std::size_t e = 0; e < 4 && !any; ++e) use[e] = fast[e] || inner[e];
       blur.sigma_px = measure_blur(lines, use, lo, hi);
     }
     if (std::isfinite(blur.sigma_px)) {

@@ -44,7 +44,9 @@
 // position err with the window's sub-pixel phase (pixel_locking.hpp). Where the model holds (2h
 // whole, every window and level pixel inside the image, both levels the edge's own), each
 // profile's position has K(σ)·g(w) taken off before the fit, σ the feature's blur (Blur),
-// measured by the first pass over it on the edges clear of neighbours (measure_blur()).
+// measured by the first pass over it on the edges clear of neighbours (measure_blur(); where
+// none is, on every edge inside the image), which also sets the window the caller runs the next
+// passes with (edge_window.hpp).
 //
 // Speed: an edge whose windows and level pixels all lie inside the image takes the inner path,
 // with the sums of the general path but none of its per-pixel checks. A top or bottom edge is

@@ -52,7 +52,10 @@ void for_each_field(C& c, F&& f) {
     "expected box width, px; 0: the median of the frame's blobs");
   f("expected_height_px", c.expected_height_px, 0, 1e6,
     "expected box height, px; 0: the median of the frame's blobs");
-  f("edge_window_px", c.edge_window_px, 1, 8, "edge-fit: half width of the window across an edge");
+  f("edge_window_px", c.edge_window_px, 1, 8,
+    "edge-fit: half width of the window across an edge, px; wider where the blur needs it");
+  f("max_edge_window_px", c.max_edge_window_px, 1, 8,
+    "edge-fit: ... up to this (edge_window_px: a fixed window)");
   f("border_size_tolerance", c.border_size_tolerance, 0, 10,
     "edge-fit: a feature near the border needs the others' size within this fraction");
   f("corner_margin_px", c.corner_margin_px, 0, 32,
@@ -70,6 +73,10 @@ Error validate(const DetectorConfig& c) {
   for_each_field(c, [&errors](const char* name, auto value, double lo, double hi, const char*) {
     io::check_bounds(errors, std::string("detect: ") + name, value, io::Bounds{lo, hi});
   });
+  if (errors.empty() && c.max_edge_window_px < c.edge_window_px) {
+    errors.add("detect: max_edge_window_px = " + io::format_number(c.max_edge_window_px) +
+               ": must be at least edge_window_px (" + io::format_number(c.edge_window_px) + ")");
+  }
   return errors;
 }
 
@@ -86,7 +93,7 @@ bool enough_contrast(const OtsuResult& otsu, const DetectorConfig& config) noexc
 
 DetectorWorkspace::DetectorWorkspace(const DetectorConfig& config, int max_width, int max_height)
     : labelling_(max_width, max_height, std::max(4 * config.max_features, 4096)),
-      locking_(config.edge_window_px),
+      windows_(config.edge_window_px, config.max_edge_window_px),
       shading_(max_width, max_height),
       features_(static_cast<std::size_t>(std::max(config.max_features, 1))),
       lines_(features_.size()),
@@ -126,10 +133,8 @@ using pass::profile;
 // µs. At 0.3 px the vignetting RMS grows by 4e-4 px.
 constexpr double kRecentrePx = 0.2;
 
-// px from a box to the farthest level pixel of a coarse line's window.
-int border_reach(const DetectorConfig& config) noexcept {
-  return static_cast<int>(std::ceil(config.edge_window_px)) + 4;
-}
+// px from a box to the farthest level pixel of a coarse line's window of half width h.
+int border_reach(double window_px) noexcept { return static_cast<int>(std::ceil(window_px)) + 4; }
 
 bool near_border(const Box& box, int reach, ConstGrayView image) noexcept {
   return box.x < reach || box.y < reach || box.x + box.width + reach > image.width() ||
@@ -149,17 +154,17 @@ class EdgeFitter {
   // `field`: the shading's levels where the threshold follows it (else nullptr), the image's
   // pixel (0, 0) at its (x0, y0).
   EdgeFitter(ConstGrayView image, const DetectorConfig& config, const pass::Levels& global,
-             bool brighter, const pass::Scratch& scratch, const PixelLocking& locking,
+             bool brighter, const pass::Scratch& scratch, const EdgeWindows& windows,
              const ShadingField* field, int x0, int y0) noexcept
       : image_(image),
         global_(global),
         field_(field),
         x0_(x0),
         y0_(y0),
-        reach_(border_reach(config)),
+        margin_(config.corner_margin_px),
         brighter_(brighter),
         scratch_(scratch),
-        pass_(image, config.edge_window_px, config.corner_margin_px, scratch, &locking) {}
+        windows_(windows) {}
 
   // Coarse lines from the level crossings on the central half of each edge: of the global
   // mid-level, or the shading's level at the middle of the edge. First the box's central half.
@@ -252,33 +257,42 @@ class EdgeFitter {
     return line.valid();
   }
 
-  // One refinement: area edge points along the straight length of each edge, robust lines.
-  bool refine(FeatureFit& fit, int step, bool keep_points) noexcept {
-    return pass_.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding, fit.blur,
-                     keep_points);
+  // The edge points and lines from the coarse lines, with the smallest window; then, where the
+  // blur that this measured asks for a wider one (edge_window.hpp), again with that from these
+  // lines, the neighbours beyond each edge measured anew (the level regions moved out).
+  bool measure(const Box& box, FeatureFit& fit) noexcept {
+    if (!measure_with(windows_.smallest(), box, fit)) return false;
+    const PixelLocking& wide = windows_.for_blur(fit.blur.sigma_px);
+    if (&wide == &windows_.smallest()) return true;
+    fit.crowding = {};
+    return measure_with(wide, box, fit);
   }
 
-  // The edge points and lines from the coarse lines. A feature whose windows or level pixels
-  // may reach the image border gets a sparse pass first that re-centres the windows (the border's
-  // shrunk windows make the positions depend on the window centre, and the dense pass from the
-  // coarse lines is measurably worse there: detect_accuracy, rotation -2°). Elsewhere the dense
-  // pass starts from the coarse lines and runs again from its own where a corner moved by more
-  // than kRecentrePx.
-  bool measure(const Box& box, FeatureFit& fit) noexcept {
-    if (near_border(box, reach_, image_)) {
+  // One window's passes. A feature whose windows or level pixels may reach the image border gets
+  // a sparse pass first that re-centres the windows (the border's shrunk windows make the
+  // positions depend on the window centre, and the dense pass from the coarse lines is measurably
+  // worse there: detect_accuracy, rotation -2°). Elsewhere the dense pass starts from the given
+  // lines and runs again from its own where a corner moved by more than kRecentrePx.
+  bool measure_with(const PixelLocking& window, const Box& box, FeatureFit& fit) noexcept {
+    pass::EdgePass edge_pass(image_, window.window_px(), margin_, scratch_, &window);
+    const auto refine = [&](int step, bool keep_points) {
+      return edge_pass.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding,
+                           fit.blur, keep_points);
+    };
+    if (near_border(box, border_reach(window.window_px()), image_)) {
       // Every third profile, or fewer apart on a small feature (at least 3 points an edge).
       const int sparse = std::clamp(std::min(box.width, box.height) / 8, 1, 3);
-      return refine(fit, sparse, false) && refine(fit, 1, true);
+      return refine(sparse, false) && refine(1, true);
     }
     const std::array<Vec2, 4> before = corners_of(fit);
-    if (!refine(fit, 1, true)) return false;
+    if (!refine(1, true)) return false;
     const std::array<Vec2, 4> after = corners_of(fit);
-    bool again = pass_.bordered();
+    bool again = edge_pass.bordered();
     for (std::size_t q = 0; q < 4 && !again; ++q) {
       const Vec2 moved = after[q] - before[q];
       again = dot(moved, moved) > kRecentrePx * kRecentrePx;
     }
-    return !again || refine(fit, 1, true);
+    return !again || refine(1, true);
   }
 
   static std::array<Vec2, 4> corners_of(const FeatureFit& fit) noexcept {
@@ -293,10 +307,10 @@ class EdgeFitter {
   pass::Levels global_;
   const ShadingField* field_;
   int x0_, y0_;
-  int reach_;  // border_reach()
+  double margin_;  // corner_margin_px
   bool brighter_;
   pass::Scratch scratch_;
-  pass::EdgePass pass_;
+  const EdgeWindows& windows_;
 };
 
 int median(std::span<int> values) noexcept {
@@ -318,7 +332,7 @@ struct DetectorAccess {
   // clear of the border.
   static void drop_cut(ConstGrayView image, const DetectorConfig& c,
                        DetectorWorkspace& ws) noexcept {
-    const int reach = border_reach(c);
+    const int reach = border_reach(c.edge_window_px);
     const std::size_t half = ws.fitted_.size() / 2;
     std::size_t n = 0;
     for (std::size_t i = 0; i < ws.feature_count_; ++i) {
@@ -527,7 +541,7 @@ DetectStatus DetectorAccess::detect(ConstGrayView image, const DetectorConfig& c
                               ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
                               ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
                               ws.d_.data(),       ws.residual_f_.data()};
-  EdgeFitter fitter(image, config, global, bright, scratch, ws.locking_, field, x0, y0);
+  EdgeFitter fitter(image, config, global, bright, scratch, ws.windows_, field, x0, y0);
   const auto blobs = ws.labelling_.blobs();
   for (std::size_t i = 0; i < blobs.size(); ++i) {
     if (i >= ws.sizes_.size() || ws.sizes_[i] == 0) continue;

@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "edge_pass.hpp"
+#include "kiloservo/detect/edge_window.hpp"
 
 namespace kiloservo::detect {
 namespace {
@@ -57,9 +58,8 @@ namespace {
 
 // The margin around an entering feature's predicted box that its view adds: the edge windows,
 // their level pixels and the coarse search's start beyond the box, and the prediction's error.
-int enter_pad_px(const TrackingConfig& config) noexcept {
-  return static_cast<int>(std::ceil(config.detector.edge_window_px)) + 6;
-}
+// `window_px`: the edge window of the feature's blur (edge_window.hpp).
+int enter_pad_px(double window_px) noexcept { return static_cast<int>(std::ceil(window_px)) + 6; }
 
 // A lattice site and a track centre within this distance are the same site.
 double neighbour_tolerance_px(const TrackingConfig& config) noexcept {
@@ -69,7 +69,8 @@ double neighbour_tolerance_px(const TrackingConfig& config) noexcept {
 // The largest view around an entering site: a feature no larger than the lattice cell, padded.
 int enter_view_px(const TrackingConfig& config, int max_px) noexcept {
   const double cell = norm(config.lattice_x_px) + norm(config.lattice_y_px);
-  const double view = std::min(cell, 1e6) + 2.0 * enter_pad_px(config) + 2.0;
+  const double view =
+      std::min(cell, 1e6) + 2.0 * enter_pad_px(config.detector.max_edge_window_px) + 2.0;
   return std::clamp(static_cast<int>(std::ceil(view)), 0, std::max(max_px, 0));
 }
 
@@ -102,15 +103,32 @@ struct TrackingAccess {
   using Track = TrackingWorkspace::Track;
 
   // One pass of area edge points along the straight part of each edge, every `step` px, and
-  // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out.
+  // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out. The window is the
+  // one for the track's blur (edge_window.hpp); where the pass has just measured a blur that
+  // asks for a wider one, it runs again with that, as full detection does.
   static bool refit(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
                     Track& track, int step) noexcept {
+    const EdgeWindows& windows = ws.full_.edge_windows();
+    const PixelLocking* window = &windows.for_blur(track.blur_px);
+    if (!refit_with(image, config, ws, track, step, *window)) return false;
+    const PixelLocking* wide = &windows.for_blur(track.blur_px);
+    return wide == window || refit_with(image, config, ws, track, step, *wide);
+  }
+
+  static bool refit_with(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
+                         Track& track, int step, const PixelLocking& window) noexcept {
     const pass::Scratch scratch{ws.s_.data(),       ws.t_.data(),         ws.half_.data(),
                                 ws.sums_.data(),    ws.outside_.data(),   ws.grey_.data(),
                                 ws.scratch_.data(), ws.inlier_.data(),    ws.s_.size() / 4,
                                 ws.d_.data(),       ws.residual_f_.data()};
-    pass::EdgePass edge_pass(image, config.detector.edge_window_px,
-                             config.detector.corner_margin_px, scratch, &ws.full_.pixel_locking());
+    pass::EdgePass edge_pass(image, window.window_px(), config.detector.corner_margin_px, scratch,
+                             &window);
+    // The neighbours beyond the edges were measured for the level regions of a window: with
+    // another, anew.
+    if (track.window_px != window.window_px()) {
+      std::fill(std::begin(track.neighbour), std::end(track.neighbour), std::uint8_t{0});
+      track.window_px = window.window_px();
+    }
     std::array<int, 4> first{}, count{};
     pass::Crowding crowding;
     for (std::size_t e = 0; e < 4; ++e) {
@@ -329,7 +347,7 @@ struct TrackingAccess {
         return join(t, f, ws, count);
       }
     }
-    const double pad = enter_pad_px(config);
+    const double pad = enter_pad_px(ws.full_.edge_windows().for_blur(like.blur_px).window_px());
     const Vec2 reach = half_extent(like);
     const double hx = reach.x + pad;
     const double hy = reach.y + pad;
@@ -382,6 +400,7 @@ struct TrackingAccess {
       const Feature& f = features[i];
       if (ws.feature_count_ < ws.features_.size()) ws.features_[ws.feature_count_++] = f;
       Track track;
+      track.blur_px = f.blur_px;  // and with it the window (NaN: measured by the first refit)
       // Edge-fit's lines are the track; other methods' features are refitted from their centre,
       // size and orientation.
       const bool fitted_lines = std::all_of(lines[i].begin(), lines[i].end(),

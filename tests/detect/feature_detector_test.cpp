@@ -666,6 +666,56 @@ TEST(FeatureDetector, BorrowedSubstrateLevelsFollowTheShading) {
   EXPECT_LT(rms(errors), 0.0075);
 }
 
+// A soft focus (blur σ 2.3 px), 30 % vignetting, turned by 2.5°, noise-free, gaps of 26 px:
+// with the window of ±2 px the blur's tails reach the level regions, the neighbour test takes
+// them for neighbours on every edge, and the passes close only part of the gap from the coarse
+// lines. The window now widens with the measured blur (edge_window.hpp): 5 px here. Fixed at
+// 2 px (the window before), these frames' centres err by 0.067 px RMS and 0.13 px at most;
+// widened, 0.011 and 0.035 px.
+TEST(FeatureDetector, TheEdgeWindowWidensWithTheBlur) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.camera.rotation_deg = 2.5;
+  scene.optics.blur_sigma_px = 2.3;
+  scene.optics.vignetting = 0.3;
+  scene.sensor.read_noise_grey = 0.0;
+  scene.pattern.pitch_x_um = 300.0;
+  scene.pattern.pitch_y_um = 160.0;
+  const auto errors_with = [&scene](double max_window_px, double& blur) {
+    auto simulator = sim::CameraSimulator::create(scene);
+    EXPECT_TRUE(simulator);
+    std::vector<double> errors;
+    if (!simulator) return errors;
+    Image image(simulator->width(), simulator->height());
+    DetectorConfig config;
+    config.max_edge_window_px = max_window_px;
+    DetectorWorkspace ws(config, image.width(), image.height());
+    for (int k = 0; k < 3; ++k) {
+      const Vec2 stage{23.0 * k, 11.0 * k};
+      EXPECT_EQ(simulator->render(stage, {}, 0, image.view()), sim::RenderStatus::ok);
+      EXPECT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
+      for (const auto& f : ws.features()) {
+        double best = 1e9;
+        for (const auto& t : simulator->truth())
+          best = std::min(best, norm(f.centre_px - t.centre_px));
+        errors.push_back(best);
+        blur = f.blur_px;
+      }
+    }
+    return errors;
+  };
+  double blur = 0.0;
+  const std::vector<double> fixed = errors_with(2.0, blur);
+  const std::vector<double> widened = errors_with(8.0, blur);
+  ASSERT_GT(widened.size(), 120u);
+  EXPECT_EQ(widened.size(), fixed.size());
+  EXPECT_NEAR(blur, 2.3, 0.1);
+  EXPECT_EQ(EdgeWindows(2.0, 8.0).for_blur(blur).window_px(), 5.0);
+  EXPECT_LT(rms(widened), 0.02);
+  EXPECT_LT(*std::max_element(widened.begin(), widened.end()), 0.06);
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by

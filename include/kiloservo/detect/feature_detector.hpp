@@ -30,9 +30,9 @@
 #include "kiloservo/core/image.hpp"
 #include "kiloservo/core/vec2.hpp"
 #include "kiloservo/detect/edge_fit.hpp"
+#include "kiloservo/detect/edge_window.hpp"
 #include "kiloservo/detect/labelling.hpp"
 #include "kiloservo/detect/otsu.hpp"
-#include "kiloservo/detect/pixel_locking.hpp"
 #include "kiloservo/detect/shading.hpp"
 
 namespace kiloservo::io {
@@ -72,7 +72,10 @@ struct DetectorConfig {
   int expected_width_px = 0;  // 0: the median of the frame's candidates
   int expected_height_px = 0;
   // edge_fit
-  double edge_window_px = 2.0;  // half width of the area window around an edge
+  // Half width of the area window around an edge: the smallest, widened by whole pixels to
+  // about 2σ for a feature whose blur σ needs it, up to the largest (edge_window.hpp).
+  double edge_window_px = 2.0;
+  double max_edge_window_px = 8.0;
   // A feature whose edge windows may reach the image border is complete only if its fitted width
   // and height are those of the frame's features clear of the border (their median), within
   // this fraction and at least 0.5 px: a feature that the border cuts may keep off it in the
@@ -106,7 +109,9 @@ struct Feature {
   double orientation_deg = 0.0;  // edge_fit: angle of the feature's x axis, atan2(dy, dx)
   double quality_px = 0.0;       // edge_fit: RMS residual of the edge points (px); paper: 0
   // edge_fit: the blur σ of its edges (px, pixel_locking.hpp), measured on those clear of
-  // neighbours and of the image border, a figure of focus; NaN where none is (and paper).
+  // neighbours and of the image border (where none is clear of neighbours, on all inside the
+  // image), a figure of focus that sets its edge window (edge_window.hpp); NaN where none is
+  // inside the image (and paper).
   double blur_px = std::numeric_limits<double>::quiet_NaN();
   std::uint32_t first_point = 0;  // its edge points in DetectorWorkspace::edge_points()
   std::uint32_t point_count = 0;
@@ -151,13 +156,13 @@ class DetectorWorkspace {
   [[nodiscard]] int failed_fits() const noexcept { return failed_fits_; }
   // Pixels at 255, estimated from the histogram's sample.
   [[nodiscard]] int saturated_px() const noexcept { return saturated_px_; }
-  // The edge pass's pixel-locking model for the configuration's edge_window_px.
-  [[nodiscard]] const PixelLocking& pixel_locking() const noexcept { return locking_; }
+  // The edge pass's windows and their pixel-locking models (edge_window_px and up).
+  [[nodiscard]] const EdgeWindows& edge_windows() const noexcept { return windows_; }
 
  private:
   friend struct DetectorAccess;
   LabellingWorkspace labelling_;
-  PixelLocking locking_;
+  EdgeWindows windows_;
   Histogram histogram_{};
   OtsuResult otsu_;
   ShadingField shading_;

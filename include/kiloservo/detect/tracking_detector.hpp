@@ -103,8 +103,10 @@ class TrackingWorkspace {
     // What lies beyond each edge's substrate level region (edge_pass.hpp's Neighbour, 0 not
     // measured yet): measured by the first refit, kept by the next.
     std::uint8_t neighbour[4] = {};
-    // The blur of its edges in px (pixel_locking.hpp; NaN not measured yet): likewise.
+    // The blur of its edges in px (pixel_locking.hpp; NaN not measured yet): likewise; from the
+    // full detection's where that measured it.
     double blur_px = std::numeric_limits<double>::quiet_NaN();
+    double window_px = 0.0;  // the edge window its neighbours were measured with (0: none yet)
   };
 
  private:

@@ -1,0 +1,58 @@
+// SPDX-License-Identifier: MIT
+#include "kiloservo/detect/edge_window.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "kiloservo/detect/feature_detector.hpp"
+
+namespace kiloservo::detect {
+namespace {
+
+TEST(EdgeWindows, TheWindowReachesAboutTwiceTheBlurInWholePixelSteps) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(EdgeWindows::window_for(nan, 2.0, 8.0), 2.0);
+  EXPECT_EQ(EdgeWindows::window_for(0.8, 2.0, 8.0), 2.0);  // the default scene keeps ±2 px
+  EXPECT_EQ(EdgeWindows::window_for(1.2, 2.0, 8.0), 2.0);
+  EXPECT_EQ(EdgeWindows::window_for(1.5, 2.0, 8.0), 3.0);
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 2.0, 8.0), 5.0);
+  EXPECT_EQ(EdgeWindows::window_for(3.0, 2.0, 8.0), 6.0);
+  EXPECT_EQ(EdgeWindows::window_for(1e300, 2.0, 8.0), 8.0);
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 2.0, 4.5), 4.0);  // whole steps from the smallest
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 2.5, 8.0), 4.5);
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 3.0, 3.0), 3.0);  // a fixed window
+  EXPECT_EQ(EdgeWindows::window_for(-1.0, 2.0, 8.0), 2.0);
+}
+
+TEST(EdgeWindows, EachWindowHasItsOwnPixelLockingAndOnlyTheSmallestMeasuresTheBlur) {
+  const EdgeWindows windows(2.0, 8.0);
+  ASSERT_EQ(windows.size(), 7u);
+  EXPECT_EQ(&windows.for_blur(std::numeric_limits<double>::quiet_NaN()), &windows.smallest());
+  for (const double sigma : {0.5, 1.5, 2.3, 3.0, 9.0}) {
+    const PixelLocking& w = windows.for_blur(sigma);
+    EXPECT_EQ(w.window_px(), EdgeWindows::window_for(sigma, 2.0, 8.0));
+    EXPECT_TRUE(w.applies());
+    EXPECT_EQ(w.gain(1.5), PixelLocking(w.window_px()).gain(1.5));
+  }
+  EXPECT_NEAR(windows.smallest().blur_from_ratio(
+                  PixelLocking::model_ratio(1.0, windows.smallest().reach_px(), 0.0)),
+              1.0, 0.05);
+  EXPECT_TRUE(std::isnan(windows.for_blur(3.0).blur_from_ratio(0.3)));
+}
+
+TEST(EdgeWindows, TheLargestWindowMayNotBeSmallerThanTheSmallest) {
+  DetectorConfig config;
+  config.edge_window_px = 3.0;
+  config.max_edge_window_px = 2.0;
+  const Error e = validate(config);
+  ASSERT_EQ(e.messages().size(), 1u);
+  EXPECT_EQ(e.messages()[0],
+            "detect: max_edge_window_px = 2.0: must be at least edge_window_px (3.0)");
+  config.max_edge_window_px = 3.0;
+  EXPECT_TRUE(validate(config).empty());
+}
+
+}  // namespace
+}  // namespace kiloservo::detect
