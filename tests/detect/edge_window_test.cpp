@@ -24,6 +24,11 @@ TEST(EdgeWindows, TheWindowReachesAboutTwiceTheBlurInWholePixelSteps) {
   EXPECT_EQ(EdgeWindows::window_for(2.3, 2.5, 8.0), 4.5);
   EXPECT_EQ(EdgeWindows::window_for(2.3, 3.0, 3.0), 3.0);  // a fixed window
   EXPECT_EQ(EdgeWindows::window_for(-1.0, 2.0, 8.0), 2.0);
+  // Bounds that validate() refuses still give the smallest, and one table.
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 2.0, std::numeric_limits<double>::quiet_NaN()), 2.0);
+  EXPECT_EQ(EdgeWindows::window_for(2.3, 2.0, 1.0), 2.0);
+  EXPECT_EQ(EdgeWindows(2.0, 1e9).size(), 7u);
+  EXPECT_EQ(EdgeWindows(2.0, std::numeric_limits<double>::quiet_NaN()).size(), 1u);
 }
 
 TEST(EdgeWindows, EachWindowHasItsOwnPixelLockingAndOnlyTheSmallestMeasuresTheBlur) {

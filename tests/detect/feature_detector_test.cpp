@@ -50,13 +50,13 @@ double worst_error(std::span<const Feature> found, std::span<const sim::FeatureT
 template <class StageOf>
 std::vector<double> detection_errors(const sim::SceneConfig& scene, int frames, StageOf stage_of,
                                      std::vector<Feature>* features = nullptr,
-                                     std::vector<std::size_t>* counts = nullptr) {
+                                     std::vector<std::size_t>* counts = nullptr,
+                                     const DetectorConfig& config = {}) {
   std::vector<double> errors;
   auto simulator = sim::CameraSimulator::create(scene);
   EXPECT_TRUE(simulator);
   if (!simulator) return errors;
   Image image(simulator->width(), simulator->height());
-  const DetectorConfig config;
   DetectorWorkspace ws(config, image.width(), image.height());
   for (int k = 0; k < frames; ++k) {
     const Vec2 stage = stage_of(k);
@@ -682,32 +682,21 @@ TEST(FeatureDetector, TheEdgeWindowWidensWithTheBlur) {
   scene.sensor.read_noise_grey = 0.0;
   scene.pattern.pitch_x_um = 300.0;
   scene.pattern.pitch_y_um = 160.0;
-  const auto errors_with = [&scene](double max_window_px, double& blur) {
-    auto simulator = sim::CameraSimulator::create(scene);
-    EXPECT_TRUE(simulator);
-    std::vector<double> errors;
-    if (!simulator) return errors;
-    Image image(simulator->width(), simulator->height());
+  const auto errors_with = [&scene](double max_window_px, std::vector<Feature>& features) {
     DetectorConfig config;
     config.max_edge_window_px = max_window_px;
-    DetectorWorkspace ws(config, image.width(), image.height());
-    for (int k = 0; k < 3; ++k) {
-      const Vec2 stage{23.0 * k, 11.0 * k};
-      EXPECT_EQ(simulator->render(stage, {}, 0, image.view()), sim::RenderStatus::ok);
-      EXPECT_EQ(detect(image.view(), config, ws), DetectStatus::ok);
-      for (const auto& f : ws.features()) {
-        double best = 1e9;
-        for (const auto& t : simulator->truth())
-          best = std::min(best, norm(f.centre_px - t.centre_px));
-        errors.push_back(best);
-        blur = f.blur_px;
-      }
-    }
-    return errors;
+    return detection_errors(
+        scene, 3,
+        [](int k) {
+          return Vec2{23.0 * k, 11.0 * k};
+        },
+        &features, nullptr, config);
   };
-  double blur = 0.0;
-  const std::vector<double> fixed = errors_with(2.0, blur);
-  const std::vector<double> widened = errors_with(8.0, blur);
+  std::vector<Feature> features;
+  const std::vector<double> fixed = errors_with(2.0, features);
+  features.clear();
+  const std::vector<double> widened = errors_with(8.0, features);
+  const double blur = features.empty() ? 0.0 : features.back().blur_px;
   ASSERT_GT(widened.size(), 120u);
   EXPECT_EQ(widened.size(), fixed.size());
   EXPECT_NEAR(blur, 2.3, 0.1);
