@@ -228,6 +228,11 @@ void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::
 constexpr double kShadingBaseline = 100.0;  // px: √samples × distance
 constexpr double kShadingFloorPx = 0.001;
 
+// A first estimate of the blur from which the window may widen (edge_window.hpp: from σ 1.25 px;
+// read noise makes the first estimate low: measure_blur()): measured again on more profiles, the
+// noise's share taken off.
+constexpr double kWideBlurPx = 0.9;
+
 // An edge's level line from its samples over the profiles lo .. hi (LevelSums::line()): a slope
 // only where the samples spread over most of the edge (evenly spread ones have a variance of a
 // twelfth of the range squared).
@@ -349,7 +354,11 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
         any = any || use[e];
       }
       for (std::size_t e = 0; e < 4 && !any; ++e) use[e] = fast[e] || inner[e];
-      blur.sigma_px = measure_blur(lines, use, lo, hi);
+      // Two profiles an edge: the blur to a few per cent is all K(σ) needs. Where it may widen
+      // the window (edge_window.hpp), the ratio changes little with σ and noise moves it more:
+      // measured again on more profiles, less the noise.
+      blur.sigma_px = measure_blur(lines, use, lo, hi, 2, false);
+      if (blur.sigma_px >= kWideBlurPx) blur.sigma_px = measure_blur(lines, use, lo, hi, 8, true);
     }
     if (std::isfinite(blur.sigma_px)) {
       const PixelLocking::Gains gains = locking_->gains(blur.sigma_px);
@@ -1071,16 +1080,21 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
 #endif
 
 double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
-                              const std::array<int, 4>& lo,
-                              const std::array<int, 4>& hi) const noexcept {
-  constexpr int kProfiles = 2;  // an edge's: its blur to a few per cent is all K(σ) needs
+                              const std::array<int, 4>& lo, const std::array<int, 4>& hi,
+                              int profiles, bool less_noise) const noexcept {
   const int reach = locking_->reach_px();
   std::int64_t sum_sq = 0;
   std::int64_t span_sq = 0;
+  std::int64_t diffs = 0, spans = 0;  // the squares summed in each
+  // The read noise, from the second differences along the edge between a profile and its two
+  // neighbours (a straight edge's shift from one to the next cancels; its curvature, c1² times
+  // the profile's, is a few per cent of 2 grey at 5°): each has variance 6 σn².
+  std::int64_t noise_sq = 0, noise_n = 0;
   for (std::size_t e = 0; e < 4; ++e) {
     if (!use[e]) continue;
-    for (int k = 0; k < kProfiles; ++k) {
-      const int at = lo[e] + (hi[e] - lo[e]) * (2 * k + 1) / (2 * kProfiles);
+    const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
+    for (int k = 0; k < profiles; ++k) {
+      const int at = lo[e] + (hi[e] - lo[e]) * (2 * k + 1) / (2 * profiles);
       const PixelLine line = profile(image_, kAlongX[e], at);
       const int centre = floor_int(lines[e].at(at) + 0.5);
       if (centre - reach < line.first || centre + reach > line.last) continue;
@@ -1093,10 +1107,28 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
       }
       const int span = previous - p[0];
       span_sq += span * span;
+      diffs += 2 * reach;
+      ++spans;
+      if (!less_noise || at < 1 || at + 1 > limit) continue;
+      const std::ptrdiff_t along = kAlongX[e] ? 1 : image_.stride();  // to the next profile
+      for (int u = 0; u <= 2 * reach; ++u) {
+        const std::uint8_t* q = p + u * line.step;
+        const int d2 = q[-along] - 2 * q[0] + q[along];
+        noise_sq += d2 * d2;
+        ++noise_n;
+      }
     }
   }
   if (span_sq <= 0) return std::numeric_limits<double>::quiet_NaN();
-  return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
+  // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
+  // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
+  // 2.6 px, on a 640 × 480 frame's features).
+  const double two_var =
+      noise_n > 0 ? static_cast<double>(noise_sq) / (3.0 * static_cast<double>(noise_n)) : 0.0;
+  const double top = static_cast<double>(sum_sq) - two_var * static_cast<double>(diffs);
+  const double bottom = static_cast<double>(span_sq) - two_var * static_cast<double>(spans);
+  if (!(bottom > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return locking_->blur_from_ratio(std::max(top, 0.0) / bottom);
 }
 
 void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

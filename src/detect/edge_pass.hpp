@@ -233,6 +233,8 @@ class EdgePass {
            std::array<int, 4>& count, Crowding& crowding, Blur& blur,
            bool keep_points = true) noexcept;
 
+  [[nodiscard]] double window_px() const noexcept { return h_; }
+
   // Whether the last run() measured an edge profile by profile (windows or level pixels beyond
   // the image border): there the shrunk windows make the positions depend on the input line.
   [[nodiscard]] bool bordered() const noexcept { return bordered_; }
@@ -274,11 +276,12 @@ class EdgePass {
                  const LevelSums::Line& b, const LevelSums::Line& f, double gain,
                  bool keep_points) noexcept;
 
-  // The feature's blur from the ratio ρ (pixel_locking.hpp) of two profiles on each edge that
-  // `use` marks, about the lines `lines`; NaN where no profile lies wholly inside the image.
+  // The feature's blur from the ratio ρ (pixel_locking.hpp) of `profiles` profiles on each edge
+  // that `use` marks, about the lines `lines`, with the read noise's share taken off where
+  // `less_noise`; NaN where no profile lies wholly inside the image.
   [[nodiscard]] double measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
-                                    const std::array<int, 4>& lo,
-                                    const std::array<int, 4>& hi) const noexcept;
+                                    const std::array<int, 4>& lo, const std::array<int, 4>& hi,
+                                    int profiles, bool less_noise) const noexcept;
 
 #if defined(__SSE2__)
   // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,

@@ -27,7 +27,7 @@ double EdgeWindows::window_for(double sigma_px, double min_window_px,
 EdgeWindows::EdgeWindows(double min_window_px, double max_window_px) {
   const int steps = whole_steps(min_window_px, max_window_px);
   windows_.reserve(static_cast<std::size_t>(steps) + 1);
-  for (int k = 0; k <= steps; ++k) windows_.emplace_back(min_window_px + k, /*blur_table=*/k == 0);
+  for (int k = 0; k <= steps; ++k) windows_.emplace_back(min_window_px + k);
 }
 
 const PixelLocking& EdgeWindows::for_blur(double sigma_px) const noexcept {

@@ -164,7 +164,8 @@ class EdgeFitter {
         margin_(config.corner_margin_px),
         brighter_(brighter),
         scratch_(scratch),
-        windows_(windows) {}
+        windows_(windows),
+        smallest_(image, windows.smallest().window_px(), margin_, scratch, &windows.smallest()) {}
 
   // Coarse lines from the level crossings on the central half of each edge: of the global
   // mid-level, or the shading's level at the middle of the edge. First the box's central half.
@@ -258,14 +259,17 @@ class EdgeFitter {
   }
 
   // The edge points and lines from the coarse lines, with the smallest window; then, where the
-  // blur that this measured asks for a wider one (edge_window.hpp), again with that from these
-  // lines, the neighbours beyond each edge measured anew (the level regions moved out).
+  // blur that this measured asks for another one, again from these lines with that
+  // (edge_window.hpp), the neighbours beyond each edge measured anew (the level regions moved).
   bool measure(const Box& box, FeatureFit& fit) noexcept {
-    if (!measure_with(windows_.smallest(), box, fit)) return false;
-    const PixelLocking& wide = windows_.for_blur(fit.blur.sigma_px);
-    if (&wide == &windows_.smallest()) return true;
-    fit.crowding = {};
-    return measure_with(wide, box, fit);
+    const PixelLocking* last = nullptr;
+    return run_with_blur_window(windows_, fit.blur.sigma_px, [&](const PixelLocking& window) {
+      if (last != nullptr) fit.crowding = {};
+      last = &window;
+      if (&window == &windows_.smallest()) return measure_with(smallest_, box, fit);
+      pass::EdgePass wider(image_, window.window_px(), margin_, scratch_, &window);
+      return measure_with(wider, box, fit);
+    });
   }
 
   // One window's passes. A feature whose windows or level pixels may reach the image border gets
@@ -273,13 +277,12 @@ class EdgeFitter {
   // positions depend on the window centre, and the dense pass from the coarse lines is measurably
   // worse there: detect_accuracy, rotation -2°). Elsewhere the dense pass starts from the given
   // lines and runs again from its own where a corner moved by more than kRecentrePx.
-  bool measure_with(const PixelLocking& window, const Box& box, FeatureFit& fit) noexcept {
-    pass::EdgePass edge_pass(image_, window.window_px(), margin_, scratch_, &window);
+  bool measure_with(pass::EdgePass& edge_pass, const Box& box, FeatureFit& fit) noexcept {
     const auto refine = [&](int step, bool keep_points) {
       return edge_pass.run(fit.lines.data(), step, &global_, fit.first, fit.count, fit.crowding,
                            fit.blur, keep_points);
     };
-    if (near_border(box, border_reach(window.window_px()), image_)) {
+    if (near_border(box, border_reach(edge_pass.window_px()), image_)) {
       // Every third profile, or fewer apart on a small feature (at least 3 points an edge).
       const int sparse = std::clamp(std::min(box.width, box.height) / 8, 1, 3);
       return refine(sparse, false) && refine(1, true);
@@ -311,6 +314,7 @@ class EdgeFitter {
   bool brighter_;
   pass::Scratch scratch_;
   const EdgeWindows& windows_;
+  pass::EdgePass smallest_;  // the first pass's, set up once a frame
 };
 
 int median(std::span<int> values) noexcept {

@@ -81,12 +81,11 @@ double PixelLocking::model_shading(double sigma_px, double window_px) noexcept {
   return 2.0 * h / kLevelPx * (step_moment(h + kLevelPx, sigma) - gh) - 2.0 * gh;
 }
 
-PixelLocking::PixelLocking(double window_px, bool blur_table) noexcept
+PixelLocking::PixelLocking(double window_px) noexcept
     : h_(window_px),
       reach_(0),
       applies_(window_px >= kMinWindowPx && window_px <= kMaxWindowPx &&
-               std::abs(2.0 * window_px - std::round(2.0 * window_px)) < 1e-9),
-      blur_table_(blur_table) {
+               std::abs(2.0 * window_px - std::round(2.0 * window_px)) < 1e-9) {
   if (!applies_) return;  // a window outside the detector's bounds (validate()) too: no tables
   reach_ = static_cast<int>(std::ceil(window_px)) + 1;
   constexpr int kPhases = 32;
@@ -98,7 +97,6 @@ PixelLocking::PixelLocking(double window_px, bool blur_table) noexcept
     log_sigma_[static_cast<std::size_t>(i)] = log_sigma;
     gain_[static_cast<std::size_t>(i)] = model_error(sigma, h_, 0.25) / shape(0.25);
     shading_[static_cast<std::size_t>(i)] = model_shading(sigma, h_);
-    if (!blur_table_) continue;
     double ratio = 0.0;
     for (int k = 0; k < kPhases; ++k)
       ratio += model_ratio(sigma, reach_, -0.5 + (k + 0.5) / kPhases);
@@ -107,7 +105,7 @@ PixelLocking::PixelLocking(double window_px, bool blur_table) noexcept
 }
 
 double PixelLocking::blur_from_ratio(double ratio) const noexcept {
-  if (!applies_ || !blur_table_) return std::numeric_limits<double>::quiet_NaN();
+  if (!applies_) return std::numeric_limits<double>::quiet_NaN();
   if (!(ratio < ratio_.front())) return kMinSigma;
   if (!(ratio > ratio_.back())) return kMaxSigma;
   // ratio_ falls: the last entry at or above the ratio, by bisection.

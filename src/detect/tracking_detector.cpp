@@ -103,16 +103,14 @@ struct TrackingAccess {
   using Track = TrackingWorkspace::Track;
 
   // One pass of area edge points along the straight part of each edge, every `step` px, and
-  // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out. The window is the
-  // one for the track's blur (edge_window.hpp); where the pass has just measured a blur that
-  // asks for a wider one, it runs again with that, as full detection does.
+  // robust lines through them (edge_pass.hpp): `lines` in, refitted lines out, with the window
+  // of the track's blur (run_with_blur_window(), as full detection).
   static bool refit(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,
                     Track& track, int step) noexcept {
-    const EdgeWindows& windows = ws.full_.edge_windows();
-    const PixelLocking* window = &windows.for_blur(track.blur_px);
-    if (!refit_with(image, config, ws, track, step, *window)) return false;
-    const PixelLocking* wide = &windows.for_blur(track.blur_px);
-    return wide == window || refit_with(image, config, ws, track, step, *wide);
+    return run_with_blur_window(ws.full_.edge_windows(), track.blur_px,
+                                [&](const PixelLocking& window) {
+                                  return refit_with(image, config, ws, track, step, window);
+                                });
   }
 
   static bool refit_with(ConstGrayView image, const TrackingConfig& config, TrackingWorkspace& ws,

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "kiloservo/detect/feature_detector.hpp"
 
@@ -31,7 +32,7 @@ TEST(EdgeWindows, TheWindowReachesAboutTwiceTheBlurInWholePixelSteps) {
   EXPECT_EQ(EdgeWindows(2.0, std::numeric_limits<double>::quiet_NaN()).size(), 1u);
 }
 
-TEST(EdgeWindows, EachWindowHasItsOwnPixelLockingAndOnlyTheSmallestMeasuresTheBlur) {
+TEST(EdgeWindows, EachWindowHasItsOwnPixelLocking) {
   const EdgeWindows windows(2.0, 8.0);
   ASSERT_EQ(windows.size(), 7u);
   EXPECT_EQ(&windows.for_blur(std::numeric_limits<double>::quiet_NaN()), &windows.smallest());
@@ -40,11 +41,41 @@ TEST(EdgeWindows, EachWindowHasItsOwnPixelLockingAndOnlyTheSmallestMeasuresTheBl
     EXPECT_EQ(w.window_px(), EdgeWindows::window_for(sigma, 2.0, 8.0));
     EXPECT_TRUE(w.applies());
     EXPECT_EQ(w.gain(1.5), PixelLocking(w.window_px()).gain(1.5));
+    // Each measures the blur with its own reach, ⌈h⌉ + 1 px (its ratio over the edge's phases).
+    double ratio = 0.0;
+    for (int k = 0; k < 16; ++k)
+      ratio += PixelLocking::model_ratio(2.3, w.reach_px(), -0.5 + (k + 0.5) / 16) / 16;
+    EXPECT_NEAR(w.blur_from_ratio(ratio), 2.3, 0.02) << "h " << w.window_px();
   }
-  EXPECT_NEAR(windows.smallest().blur_from_ratio(
-                  PixelLocking::model_ratio(1.0, windows.smallest().reach_px(), 0.0)),
-              1.0, 0.05);
-  EXPECT_TRUE(std::isnan(windows.for_blur(3.0).blur_from_ratio(0.3)));
+}
+
+// The policy of run_with_blur_window(): the smallest window measures σ; a wider one measures
+// it again with its reach; another change of window keeps that σ.
+TEST(EdgeWindows, AFeatureRunsWithTheWindowOfItsBlur) {
+  const EdgeWindows windows(2.0, 8.0);
+  double blur = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> runs;
+  std::vector<double> measured = {2.3, 1.9};  // what each run with a NaN blur measures
+  const auto run = [&](const PixelLocking& w) {
+    runs.push_back(w.window_px());
+    if (std::isnan(blur)) {
+      blur = measured.front();
+      measured.erase(measured.begin());
+    }
+    return true;
+  };
+  ASSERT_TRUE(run_with_blur_window(windows, blur, run));
+  EXPECT_EQ(runs, (std::vector<double>{2.0, 5.0, 4.0}));
+  EXPECT_EQ(blur, 1.9);
+  runs.clear();  // a known blur: its window, once
+  ASSERT_TRUE(run_with_blur_window(windows, blur, run));
+  EXPECT_EQ(runs, (std::vector<double>{4.0}));
+  blur = 0.8;  // a sharp feature keeps the smallest
+  runs.clear();
+  ASSERT_TRUE(run_with_blur_window(windows, blur, run));
+  EXPECT_EQ(runs, (std::vector<double>{2.0}));
+  const auto fails = [](const PixelLocking&) { return false; };
+  EXPECT_FALSE(run_with_blur_window(windows, blur, fails));
 }
 
 TEST(EdgeWindows, TheLargestWindowMayNotBeSmallerThanTheSmallest) {

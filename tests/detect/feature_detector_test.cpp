@@ -671,7 +671,7 @@ TEST(FeatureDetector, BorrowedSubstrateLevelsFollowTheShading) {
 // them for neighbours on every edge, and the passes close only part of the gap from the coarse
 // lines. The window now widens with the measured blur (edge_window.hpp): 5 px here. Fixed at
 // 2 px (the window before), these frames' centres err by 0.067 px RMS and 0.13 px at most;
-// widened, 0.011 and 0.035 px.
+// widened, 0.010 and 0.035 px.
 TEST(FeatureDetector, TheEdgeWindowWidensWithTheBlur) {
   sim::SceneConfig scene;
   scene.camera.width_px = 640;

@@ -9,19 +9,23 @@
 // a feature with wide gaps around it borrows its levels as in a dense pattern. With h = 2 that
 // starts near σ 1.5 px. So a feature's window widens with its blur: h = the configuration's
 // edge_window_px plus whole pixels up to about 2σ (round(2σ - h_min) more; at most
-// max_edge_window_px), chosen after the first pass with the smallest window has measured σ.
+// max_edge_window_px). The first pass over a feature, with the smallest window, measures σ; where
+// that asks for a wider window, the passes run again with it, the neighbours beyond the edges
+// and σ measured anew (the level regions moved out, and the blur's profile reaches farther:
+// with the smallest window's ±3 px the ratio hardly changes beyond σ 2 px), and once more where
+// that σ asks for yet another window (run_with_blur_window()).
 // detect_accuracy, when this was introduced: "blur σ 1.5" RMS 0.0111 → 0.0101 px (largest error
 // 0.051 → 0.044 px, 3σ 0.025 → 0.027 px: a wider window takes in more noise); squares with blur
-// σ 2.5, 30 % vignetting and a 2° turn RMS 0.049 → 0.035 px, largest 0.152 → 0.100 px (3σ 0.059
-// → 0.083 px). A feature whose blur is below 1.25 px keeps h = 2: the other scenes are unchanged
-// (but for 1e-4 px in "contrast 20 grey"'s RMS x, whose noisy features measure more blur).
+// σ 2.5, 30 % vignetting and a 2° turn RMS 0.049 → 0.033 px, largest 0.152 → 0.120 px (3σ 0.059
+// → 0.075 px). A feature whose blur is below 1.25 px keeps h = 2: the other scenes are unchanged.
 //
-// Set-up: the constructor computes a PixelLocking for every window it may choose (the blur's
-// ratio table for the smallest only: the blur is measured there); for_blur() is noexcept and
-// allocation-free.
+// Set-up: the constructor computes a PixelLocking for every window it may choose; for_blur() is
+// noexcept and allocation-free.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 #include "kiloservo/detect/pixel_locking.hpp"
@@ -45,5 +49,27 @@ class EdgeWindows {
  private:
   std::vector<PixelLocking> windows_;  // min, min + 1, ... (at most max)
 };
+
+// A feature's passes with the window of its blur `blur_px` (NaN: the smallest, and the pass
+// measures it): `run(window)` runs them, measuring σ into `blur_px` while it is NaN; where σ then
+// asks for another window, again with that one — σ measured anew the first time the window
+// widens from an unmeasured blur — and once more where that σ asks for yet another. The caller
+// measures the neighbours anew whenever the window changes. False where a run fails.
+template <class Run>
+bool run_with_blur_window(const EdgeWindows& windows, double& blur_px, Run&& run) noexcept {
+  const PixelLocking* window = &windows.for_blur(blur_px);
+  const bool measured = !std::isnan(blur_px);
+  if (!run(*window)) return false;
+  for (int round = 0; round < 2; ++round) {
+    const PixelLocking* next = &windows.for_blur(blur_px);
+    if (next == window) return true;
+    if (round == 0 && !measured && next->window_px() > window->window_px()) {
+      blur_px = std::numeric_limits<double>::quiet_NaN();
+    }
+    window = next;
+    if (!run(*window)) return false;
+  }
+  return true;
+}
 
 }  // namespace kiloservo::detect

@@ -36,9 +36,8 @@ namespace kiloservo::detect {
 
 class PixelLocking {
  public:
-  // `window_px`: h, the pass's half window. `blur_table`: also the table of the blur's ratio
-  // (blur_from_ratio(); without it, NaN): the part of the set-up that costs most.
-  explicit PixelLocking(double window_px, bool blur_table = true) noexcept;
+  // `window_px`: h, the pass's half window.
+  explicit PixelLocking(double window_px) noexcept;
 
   [[nodiscard]] double window_px() const noexcept { return h_; }
   // Whether the model holds: 2h whole (the window's end pixels then have weights w and 1 - w)
@@ -48,7 +47,7 @@ class PixelLocking {
   [[nodiscard]] int reach_px() const noexcept { return reach_; }
 
   // σ in px from a measured ratio ρ (clamped to the table's range, 0.1 .. 4 px; NaN where the
-  // model does not apply or there is no blur table).
+  // model does not apply).
   [[nodiscard]] double blur_from_ratio(double ratio) const noexcept;
   // K(σ) and S(σ), interpolated in log σ (clamped to the table's range; where the model does
   // not apply, or σ is NaN, K is 0 and S the sharp edge's).
@@ -74,7 +73,6 @@ class PixelLocking {
   double h_;
   int reach_;
   bool applies_;
-  bool blur_table_;
   std::array<double, kSigmas> log_sigma_{};
   std::array<double, kSigmas> gain_{};
   std::array<double, kSigmas> shading_{};
