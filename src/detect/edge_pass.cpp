@@ -357,8 +357,8 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
       // Two profiles an edge: the blur to a few per cent is all K(σ) needs. Where it may widen
       // the window (edge_window.hpp), the ratio changes little with σ and noise moves it more:
       // measured again on more profiles, less the noise.
-      blur.sigma_px = measure_blur(lines, use, lo, hi, 2, false);
-      if (blur.sigma_px >= kWideBlurPx) blur.sigma_px = measure_blur(lines, use, lo, hi, 8, true);
+      blur.sigma_px = measure_blur<2, false>(lines, use, lo, hi);
+      if (blur.sigma_px >= kWideBlurPx) blur.sigma_px = measure_blur<8, true>(lines, use, lo, hi);
     }
     if (std::isfinite(blur.sigma_px)) {
       const PixelLocking::Gains gains = locking_->gains(blur.sigma_px);
@@ -1079,9 +1079,10 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
 }
 #endif
 
+template <int kProfiles, bool kLessNoise>
 double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
-                              const std::array<int, 4>& lo, const std::array<int, 4>& hi,
-                              int profiles, bool less_noise) const noexcept {
+                              const std::array<int, 4>& lo,
+                              const std::array<int, 4>& hi) const noexcept {
   const int reach = locking_->reach_px();
   std::int64_t sum_sq = 0;
   std::int64_t span_sq = 0;
@@ -1093,8 +1094,8 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
   for (std::size_t e = 0; e < 4; ++e) {
     if (!use[e]) continue;
     const int limit = (kAlongX[e] ? image_.width() : image_.height()) - 1;
-    for (int k = 0; k < profiles; ++k) {
-      const int at = lo[e] + (hi[e] - lo[e]) * (2 * k + 1) / (2 * profiles);
+    for (int k = 0; k < kProfiles; ++k) {
+      const int at = lo[e] + (hi[e] - lo[e]) * (2 * k + 1) / (2 * kProfiles);
       const PixelLine line = profile(image_, kAlongX[e], at);
       const int centre = floor_int(lines[e].at(at) + 0.5);
       if (centre - reach < line.first || centre + reach > line.last) continue;
@@ -1109,7 +1110,7 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
       span_sq += span * span;
       diffs += 2 * reach;
       ++spans;
-      if (!less_noise || at < 1 || at + 1 > limit) continue;
+      if (!kLessNoise || at < 1 || at + 1 > limit) continue;
       const std::ptrdiff_t along = kAlongX[e] ? 1 : image_.stride();  // to the next profile
       for (int u = 0; u <= 2 * reach; ++u) {
         const std::uint8_t* q = p + u * line.step;
@@ -1120,6 +1121,9 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
     }
   }
   if (span_sq <= 0) return std::numeric_limits<double>::quiet_NaN();
+  if constexpr (!kLessNoise) {
+    return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
+  }
   // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
   // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
   // 2.6 px, on a 640 × 480 frame's features).

@@ -276,12 +276,13 @@ class EdgePass {
                  const LevelSums::Line& b, const LevelSums::Line& f, double gain,
                  bool keep_points) noexcept;
 
-  // The feature's blur from the ratio ρ (pixel_locking.hpp) of `profiles` profiles on each edge
+  // The feature's blur from the ratio ρ (pixel_locking.hpp) of `kProfiles` profiles on each edge
   // that `use` marks, about the lines `lines`, with the read noise's share taken off where
-  // `less_noise`; NaN where no profile lies wholly inside the image.
+  // `kLessNoise`; NaN where no profile lies wholly inside the image.
+  template <int kProfiles, bool kLessNoise>
   [[nodiscard]] double measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
-                                    const std::array<int, 4>& lo, const std::array<int, 4>& hi,
-                                    int profiles, bool less_noise) const noexcept;
+                                    const std::array<int, 4>& lo,
+                                    const std::array<int, 4>& hi) const noexcept;
 
 #if defined(__SSE2__)
   // fit_edge_line() on the points (j, d[j]), j = 0 .. n - 1, given Σd and Σj·d: least squares,
