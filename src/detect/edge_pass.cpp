@@ -1088,8 +1088,9 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
   std::int64_t span_sq = 0;
   std::int64_t diffs = 0, spans = 0;  // the squares summed in each
   // The read noise, from the second differences along the edge between a profile and its two
-  // neighbours (a straight edge's shift from one to the next cancels; its curvature, c1² times
-  // the profile's, is a few per cent of 2 grey at 5°): each has variance 6 σn².
+  // neighbours: each has variance 6 σn². A straight edge's shift from one profile to the next
+  // cancels; what remains, c1² times the profile's second derivative, is at most 0.5 grey for
+  // 160 grey of contrast, σ 0.8 px and 5°.
   std::int64_t noise_sq = 0, noise_n = 0;
   for (std::size_t e = 0; e < 4; ++e) {
     if (!use[e]) continue;
