@@ -55,6 +55,12 @@ TEST(Config, TheDetectorSectionSetsItsGatesWithTheirRanges) {
   EXPECT_EQ(bad.error().messages()[0], "f.toml:2: detect.edge_window_px = 0: must be in [1, 8]");
   EXPECT_EQ(bad.error().messages()[1],
             "f.toml:3: detect.max_features = 0: must be in [1, 1048576]");
+  // A rule across keys: the largest edge window may not be below the smallest.
+  auto crossed = parse_config("[detect]\nedge_window_px = 3\nmax_edge_window_px = 2\n", "f.toml");
+  ASSERT_FALSE(crossed);
+  ASSERT_EQ(crossed.error().messages().size(), 1U) << crossed.error().what();
+  EXPECT_EQ(crossed.error().messages()[0],
+            "f.toml: detect: max_edge_window_px = 2.0: must be at least edge_window_px (3.0)");
 }
 
 TEST(Config, EveryErrorNamesKeyValueAndRule) {
