@@ -1109,9 +1109,10 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
       }
       const int span = previous - p[0];
       span_sq += span * span;
+      if constexpr (!kLessNoise) continue;
       diffs += 2 * reach;
       ++spans;
-      if (!kLessNoise || at < 1 || at + 1 > limit) continue;
+      if (at < 1 || at + 1 > limit) continue;
       const std::ptrdiff_t along = kAlongX[e] ? 1 : image_.stride();  // to the next profile
       for (int u = 0; u <= 2 * reach; ++u) {
         const std::uint8_t* q = p + u * line.step;
@@ -1124,16 +1125,17 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
   if (span_sq <= 0) return std::numeric_limits<double>::quiet_NaN();
   if constexpr (!kLessNoise) {
     return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
+  } else {
+    // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
+    // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
+    // 2.6 px, on a 640 × 480 frame's features).
+    const double two_var =
+        noise_n > 0 ? static_cast<double>(noise_sq) / (3.0 * static_cast<double>(noise_n)) : 0.0;
+    const double top = static_cast<double>(sum_sq) - two_var * static_cast<double>(diffs);
+    const double bottom = static_cast<double>(span_sq) - two_var * static_cast<double>(spans);
+    if (!(bottom > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+    return locking_->blur_from_ratio(std::max(top, 0.0) / bottom);
   }
-  // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
-  // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
-  // 2.6 px, on a 640 × 480 frame's features).
-  const double two_var =
-      noise_n > 0 ? static_cast<double>(noise_sq) / (3.0 * static_cast<double>(noise_n)) : 0.0;
-  const double top = static_cast<double>(sum_sq) - two_var * static_cast<double>(diffs);
-  const double bottom = static_cast<double>(span_sq) - two_var * static_cast<double>(spans);
-  if (!(bottom > 0.0)) return std::numeric_limits<double>::quiet_NaN();
-  return locking_->blur_from_ratio(std::max(top, 0.0) / bottom);
 }
 
 void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

@@ -8,11 +8,11 @@ namespace kiloservo::detect {
 
 namespace {
 
-// Whole pixels from the smallest window to the largest, that at most 8 px (the detector's bound,
-// and PixelLocking's): 0 for bounds that are NaN or the wrong way round.
+// Whole pixels from the smallest window to the largest, that within PixelLocking's bound: 0 for
+// bounds that are NaN or the wrong way round.
 int whole_steps(double min_window_px, double max_window_px) noexcept {
-  const double span = std::min(max_window_px, 8.0) - min_window_px;
-  return span >= 1.0 ? static_cast<int>(std::floor(std::min(span, 7.0))) : 0;
+  const double span = std::min(max_window_px, PixelLocking::kMaxWindowPx) - min_window_px;
+  return span >= 1.0 ? static_cast<int>(std::floor(span)) : 0;
 }
 
 }  // namespace

@@ -12,9 +12,6 @@ namespace {
 constexpr double kMinSigma = 0.1;
 constexpr double kMaxSigma = 4.0;
 constexpr double kLevelPx = 2.0;  // the pass's level regions beyond each window end
-// The detector's bounds of edge_window_px (feature_detector.cpp's validate()).
-constexpr double kMinWindowPx = 1.0;
-constexpr double kMaxWindowPx = 8.0;
 
 // ∫ Φ: x·Φ(x) + φ(x).
 double integral_of_cdf(double x) noexcept {

@@ -36,6 +36,10 @@ namespace kiloservo::detect {
 
 class PixelLocking {
  public:
+  // The detector's bounds of edge_window_px, within which the tables exist.
+  static constexpr double kMinWindowPx = 1.0;
+  static constexpr double kMaxWindowPx = 8.0;
+
   // `window_px`: h, the pass's half window.
   explicit PixelLocking(double window_px) noexcept;
 
