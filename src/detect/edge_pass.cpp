@@ -331,10 +331,19 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
   // A neighbour seen close beyond one of two parallel edges counts for both: they then take
   // their substrate levels alike, so that the errors they make still cancel in the centre (the
   // gaps of a regular pattern are alike on both sides; a decision near the threshold could
-  // otherwise differ). An edge that cannot tell (at the image border) is crowded on its own.
+  // otherwise differ). An edge that cannot tell (at the image border: the 2 px beyond its
+  // substrate region lie outside) is crowded on its own, unless the opposite edge is clear and its
+  // own substrate region has samples for half its profiles at least: a regular pattern's gap there
+  // is the opposite one's, and a level borrowed from 60 px away is off by the shading between
+  // (AFeatureAtTheBorderOfAShadedBlurredFrameTakesItsSubstrateShaded: 0.72 px with 40 %
+  // vignetting and σ 2.4 px).
   std::array<bool, 4> crowded{};
   for (std::size_t e = 0; e < 4; ++e) {
-    crowded[e] = neighbour[e] != Neighbour::clear || neighbour[e ^ 1u] == Neighbour::close;
+    const bool clear =
+        neighbour[e] == Neighbour::clear ||
+        (neighbour[e] == Neighbour::unknown && neighbour[e ^ 1u] == Neighbour::clear &&
+         sub[e].n >= static_cast<std::int64_t>(n[e]));
+    crowded[e] = !clear || neighbour[e ^ 1u] == Neighbour::close;
   }
   // No edge with the substrate clear beyond it: the gaps are measured whole (gap_positions()).
   bool all_crowded = true;
@@ -526,9 +535,8 @@ bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
   const double t_e = lines[e].at(0.5 * (lo[e] + hi[e]));
   // A perpendicular edge's level, taken some 6 px inside the feature (h + 1 px and the corner
   // margin from this edge's substrate region), is carried there by the shading's slope across
-  // this edge (d ln V / dt: shading_slopes()). The opposite edge's line is not: some 70 px away,
-  // the slope's noise outweighs the shading (carried, an unshaded dark-on-bright frame's largest
-  // error in detect_accuracy went from 0.024 to 0.048 px).
+  // this edge (d ln V / dt: shading_slopes()). The opposite edge's line, some 30 to 70 px away,
+  // is carried only as far as two estimates of that slope agree (below).
   const double region = t_e + (kFeatureAfter[e] ? -1.0 : 1.0) * (h_ + 1.0);
   const auto carried = [&](double from) { return std::exp(shading_slope * (region - from)); };
   double at_s[2] = {}, value[2] = {};
@@ -558,7 +566,34 @@ bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
     return true;
   }
   if (clear(e ^ 1u)) {  // the opposite edge's, along the same axis
-    out = levels[e ^ 1u].substrate;
+    const std::size_t o = e ^ 1u;
+    out = levels[o].substrate;
+    // The shading's slope across this edge two ways: from the levels beyond and between the
+    // pair (shading_slopes()) and along the perpendicular pair's substrate lines (crowded or not:
+    // a neighbour's blur raises a level alike along a regular pattern's edge). Carried by the
+    // smaller where they agree in sign, else not at all (a minmod limiter): with one of them alone
+    // the noise of an unshaded frame moved the positions (shading_slopes()' alone: detect_accuracy
+    // "dark on bright" largest error 0.025 → 0.048 px, the substrate lines' alone "blur σ 1.5"
+    // RMS 0.0101 → 0.0108 px), with none a frame shaded 40 % at the border lost 0.6 px.
+    double sum = 0.0, weight = 0.0;
+    for (const std::size_t k : {other, other + 1}) {
+      if (sub[k].n < 8) continue;
+      const LevelSums::Line l = line_of(k, true);
+      if (!(l.mean_v >= 1.0)) continue;
+      sum += l.slope / l.mean_v;
+      weight += 1.0;
+    }
+    const double along = weight > 0.0 ? sum / weight : 0.0;
+    const double slope = along * shading_slope > 0.0
+                             ? (std::abs(along) < std::abs(shading_slope) ? along : shading_slope)
+                             : 0.0;
+    if (slope != 0.0) {
+      const double t_o = lines[o].at(0.5 * (lo[o] + hi[o]));
+      const double from = t_o + (kFeatureAfter[o] ? -1.0 : 1.0) * (h_ + 1.0);
+      const double factor = std::exp(slope * (region - from));
+      out.mean_v *= factor;
+      out.slope *= factor;
+    }
     return true;
   }
   // No edge clear of neighbours: the gaps' deepest level where they were measured, else the

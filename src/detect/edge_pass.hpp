@@ -304,9 +304,9 @@ class EdgePass {
   // The substrate level along edge e, which has no clear one of its own (neighbour_beyond()),
   // from the clear edges of the feature (`levels`: their own lines) — the perpendicular pair's
   // lines where they meet it, carried to it by the shading's slopes (`shading_slope`, d ln V / dt
-  // across it, and `along_slope`, d ln V / ds: shading_slopes()), or the opposite edge's — else
-  // its own samples or, without any, the perpendicular pair's mean. False if there are no samples
-  // at all.
+  // across it, and `along_slope`, d ln V / ds: shading_slopes()), or the opposite edge's, carried
+  // where two estimates of d ln V / dt agree — else its own samples or, without any, the
+  // perpendicular pair's mean. False if there are no samples at all.
   bool borrowed_substrate(std::size_t e, const EdgeLine* lines,
                           const std::array<EdgeLevels, 4>& levels,
                           const std::array<LevelSums, 4>& sub, const std::array<int, 4>& lo,

@@ -705,6 +705,46 @@ TEST(FeatureDetector, TheEdgeWindowWidensWithTheBlur) {
   EXPECT_LT(*std::max_element(widened.begin(), widened.end()), 0.06);
 }
 
+// A heavy blur (σ 2.4 px: windows of ±5 px) and 40 % vignetting, features whose left or right
+// edge lies a few px from the image border, and rows 10 px apart: the top and bottom edges are
+// crowded, and the substrate region beyond the edge at the border lies partly or wholly outside
+// the image. That edge took its substrate level from the opposite edge, 62 px away, where the
+// vignetting had left it some 10 grey brighter: 8 of these 40 centres were off by 0.45 to
+// 0.73 px. Now an edge that cannot see beyond its region but has its own levels keeps them where
+// the opposite edge is clear (a regular pattern's gaps are alike on both sides), and one without
+// is given the opposite edge's level carried by the shading: 0.086 px at most.
+TEST(FeatureDetector, AFeatureAtTheBorderOfAShadedBlurredFrameTakesItsSubstrateShaded) {
+  sim::SceneConfig scene;
+  scene.camera.um_per_px_x = 1.0;
+  scene.camera.um_per_px_y = 1.0;
+  scene.optics.blur_sigma_px = 2.4;
+  scene.optics.vignetting = 0.4;
+  scene.sensor.read_noise_grey = 0.2;
+  scene.pattern.feature_width_um = 62.0;
+  scene.pattern.feature_height_um = 24.0;
+  scene.pattern.pitch_x_um = 121.4;
+  scene.pattern.pitch_y_um = 34.5;
+  scene.pattern.background_grey = 60.0;
+  scene.pattern.feature_grey = 120.0;
+  const double stages_x[] = {27.0, 33.0, 87.0, 90.0};
+  std::vector<Feature> features;
+  const std::vector<double> errors = detection_errors(
+      scene, 4,
+      [&](int k) {
+        return Vec2{stages_x[k], 5.0};
+      },
+      &features);
+  ASSERT_EQ(errors.size(), features.size());
+  int at_border = 0;
+  for (std::size_t i = 0; i < errors.size(); ++i) {
+    const Box& box = features[i].box;
+    at_border += box.x < 10 || box.x + box.width > scene.camera.width_px - 10 ? 1 : 0;
+    EXPECT_LT(errors[i], 0.1) << "the feature at " << features[i].centre_px.x << ", "
+                              << features[i].centre_px.y;
+  }
+  EXPECT_GE(at_border, 6);
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by
