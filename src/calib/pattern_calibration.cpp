@@ -382,6 +382,7 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
   problem.free.assign(static_cast<std::size_t>(p.size()), true);
   problem.square = line;
   if (line) problem.free[kSy] = problem.free[kSkew] = false;
+  const Eigen::VectorXd start = p;  // the linear camera, k1 = 0, the principal point centred
   Fit fit = solve(problem, p, options.max_iterations);
   const double k1_corner_std = fit.std[kK1] * radius;
   const double pp_std = std::max(fit.std[kCx], fit.std[kCy]);
@@ -407,15 +408,15 @@ Expected<CalibrationResult> calibrate(std::span<const CalibrationView> views, in
                               "): held at the image centre (" + num(linear.principal_point_px.x) +
                               ", " + num(linear.principal_point_px.y) + ")");
   }
+  // Again with those held, from the linear camera: the first fit's translations went with its
+  // principal point, and where that wandered off (a strip: the fit's 200 iterations took it 1800
+  // px away) they were no start for one held at the centre (the refit from them diverged to
+  // um_per_px_y = -2984).
   if (!result.k1_estimated || !result.principal_point_estimated) {
-    p = fit.p;
-    p[kCx] = linear.principal_point_px.x;
-    p[kCy] = linear.principal_point_px.y;
+    p = start;
+    if (result.k1_estimated) p[kK1] = fit.p[kK1];
     problem.free[kCx] = problem.free[kCy] = false;
-    if (!result.k1_estimated) {
-      p[kK1] = 0.0;
-      problem.free[kK1] = false;
-    }
+    problem.free[kK1] = result.k1_estimated;
     fit = solve(problem, p, options.max_iterations);
   }
 
