@@ -573,17 +573,19 @@ bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
     // a neighbour's blur raises a level alike along a regular pattern's edge). Carried by the
     // smaller where they agree in sign, else not at all (a minmod limiter): with one of them alone
     // the noise of an unshaded frame moved the positions (shading_slopes()' alone: detect_accuracy
-    // "dark on bright" largest error 0.025 → 0.048 px, the substrate lines' alone "blur σ 1.5"
-    // RMS 0.0101 → 0.0108 px), with none a frame shaded 40 % at the border lost 0.6 px.
-    double sum = 0.0, weight = 0.0;
+    // "dark on bright" largest error 0.025 → 0.048 px; the substrate lines' alone, weighted by
+    // their samples: "blur σ 1.5" RMS 0.0101 → 0.0108 px), with neither a frame shaded 40 % at
+    // the border kept errors of up to 0.6 px.
+    double sum = 0.0;
+    int lines_used = 0;
     for (const std::size_t k : {other, other + 1}) {
       if (sub[k].n < 8) continue;
       const LevelSums::Line l = line_of(k, true);
       if (!(l.mean_v >= 1.0)) continue;
       sum += l.slope / l.mean_v;
-      weight += 1.0;
+      ++lines_used;
     }
-    const double along = weight > 0.0 ? sum / weight : 0.0;
+    const double along = lines_used > 0 ? sum / lines_used : 0.0;
     const double slope = along * shading_slope > 0.0
                              ? (std::abs(along) < std::abs(shading_slope) ? along : shading_slope)
                              : 0.0;
