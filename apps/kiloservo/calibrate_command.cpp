@@ -61,7 +61,10 @@ Command add_calibrate_command(CLI::App& parent) {
   auto* app = parent.add_subcommand(
       "calibrate", "camera model (scale, rotation, skew, distortion) from images of the pattern");
   auto o = std::make_shared<CalibrateOptions>();
-  app->add_option("--pitch-um", o->pitch_um, "the pattern's pitch along x and y, µm")->required();
+  app->add_option("--pitch-um", o->pitch_um,
+                  "the pattern's pitch along x and y, µm (PX PY or PX,PY)")
+      ->delimiter(',')
+      ->required();
   app->add_option("images", o->images, "images of the pattern (PGM or PNG), one size")->required();
   app->add_option("--out", o->out, "write the calibration file (TOML) here");
   app->add_option("--config", o->config, "TOML file applied over the embedded default ([detect])");

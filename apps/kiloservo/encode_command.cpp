@@ -111,7 +111,9 @@ Command add_encode_command(CLI::App& parent) {
       "encode", "stage position from an image sequence (the first image is the origin)");
   auto o = std::make_shared<EncodeOptions>();
   app->add_option("--calib", o->calib, "calibration file from kiloservo calibrate");
-  app->add_option("--pitch-um", o->pitch_um, "the pattern's pitch along x and y, µm");
+  app->add_option("--pitch-um", o->pitch_um,
+                  "the pattern's pitch along x and y, µm (PX PY or PX,PY)")
+      ->delimiter(',');
   app->add_option("--fps", o->fps, "frame rate: frame k is at k / fps s (default: the scene's)");
   app->add_option("--config", o->config,
                   "TOML file applied over the embedded default (its scene without --calib, "

@@ -68,6 +68,26 @@ TEST_F(EncodeCommand, CalibrateWritesTheFileThatEncodeReads) {
   expect_steps_of_20_um_along_x(e.out);
 }
 
+// The pitch as two words or as one with a comma, the way a user may type a pair; three values,
+// or one, are refused with exit 2.
+TEST_F(EncodeCommand, ThePitchIsTwoNumbersWithASpaceOrAComma) {
+  const std::string images = sequence(3);
+  const Outcome spaced = run("calibrate --pitch-um 240 115" + images);
+  ASSERT_EQ(spaced.status, 0) << spaced.err;
+  const Outcome comma = run("calibrate --pitch-um 240,115" + images);
+  ASSERT_EQ(comma.status, 0) << comma.err;
+  EXPECT_EQ(comma.out, spaced.out);
+  const Outcome encoded = run("encode --pitch-um 240,115" + images);
+  ASSERT_EQ(encoded.status, 0) << encoded.err;
+  EXPECT_EQ(expect_steps_of_20_um_along_x(encoded.out), 3);
+  for (const char* pitch : {"240,115,3", "240"}) {
+    const Outcome bad = run(std::string("calibrate --pitch-um ") + pitch + images);
+    EXPECT_EQ(bad.status, 2) << pitch;
+    EXPECT_NE(bad.err.find("--pitch-um"), std::string::npos) << bad.err;
+    EXPECT_EQ(lines(bad.err), 1u) << bad.err;
+  }
+}
+
 // --config gives encode the scene's camera (without --calib) and the detector's [detect] gates:
 // frames of a camera turned by 10° encode with it, and an expected box that no feature has
 // leaves the encoder without features.
