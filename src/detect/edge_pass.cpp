@@ -228,9 +228,8 @@ void side_level_sums(std::size_t e, std::int64_t count, std::int64_t s_lo, std::
 constexpr double kShadingBaseline = 100.0;  // px: √samples × distance
 constexpr double kShadingFloorPx = 0.001;
 
-// A first estimate of the blur from which the window may widen (edge_window.hpp: from σ 1.25 px;
-// read noise makes the first estimate low: measure_blur()): measured again on more profiles, the
-// noise's share taken off.
+// A first estimate of the blur from which the window may widen (edge_window.hpp: from σ 1.25 px):
+// measured again on more profiles.
 constexpr double kWideBlurPx = 0.9;
 
 // An edge's level line from its samples over the profiles lo .. hi (LevelSums::line()): a slope
@@ -365,9 +364,9 @@ bool EdgePass::run(EdgeLine* lines, int step, const Levels* fallback, std::array
       for (std::size_t e = 0; e < 4 && !any; ++e) use[e] = fast[e] || inner[e];
       // Two profiles an edge: the blur to a few per cent is all K(σ) needs. Where it may widen
       // the window (edge_window.hpp), the ratio changes little with σ and noise moves it more:
-      // measured again on more profiles, less the noise.
-      blur.sigma_px = measure_blur<2, false>(lines, use, lo, hi);
-      if (blur.sigma_px >= kWideBlurPx) blur.sigma_px = measure_blur<8, true>(lines, use, lo, hi);
+      // measured again on more profiles.
+      blur.sigma_px = measure_blur<2>(lines, use, lo, hi);
+      if (blur.sigma_px >= kWideBlurPx) blur.sigma_px = measure_blur<8>(lines, use, lo, hi);
     }
     if (std::isfinite(blur.sigma_px)) {
       const PixelLocking::Gains gains = locking_->gains(blur.sigma_px);
@@ -1116,7 +1115,7 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
 }
 #endif
 
-template <int kProfiles, bool kLessNoise>
+template <int kProfiles>
 double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
                               const std::array<int, 4>& lo,
                               const std::array<int, 4>& hi) const noexcept {
@@ -1146,7 +1145,6 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
       }
       const int span = previous - p[0];
       span_sq += span * span;
-      if constexpr (!kLessNoise) continue;
       diffs += 2 * reach;
       ++spans;
       if (at < 1 || at + 1 > limit) continue;
@@ -1160,19 +1158,16 @@ double EdgePass::measure_blur(const EdgeLine* lines, const std::array<bool, 4>& 
     }
   }
   if (span_sq <= 0) return std::numeric_limits<double>::quiet_NaN();
-  if constexpr (!kLessNoise) {
-    return locking_->blur_from_ratio(static_cast<double>(sum_sq) / static_cast<double>(span_sq));
-  } else {
-    // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
-    // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
-    // 2.6 px, on a 640 × 480 frame's features).
-    const double two_var =
-        noise_n > 0 ? static_cast<double>(noise_sq) / (3.0 * static_cast<double>(noise_n)) : 0.0;
-    const double top = static_cast<double>(sum_sq) - two_var * static_cast<double>(diffs);
-    const double bottom = static_cast<double>(span_sq) - two_var * static_cast<double>(spans);
-    if (!(bottom > 0.0)) return std::numeric_limits<double>::quiet_NaN();
-    return locking_->blur_from_ratio(std::max(top, 0.0) / bottom);
-  }
+  // Noise adds 2 σn² to each square of a difference, of the ratio's top and bottom alike: taken
+  // off (σn 3.2 grey, 80 grey of contrast, σ 2.3 px: the ratio gave σ 1.0 to 1.8 px, now 2.1 to
+  // 2.6 px, on a 640 × 480 frame's features; σn 5.1 grey, σ 2.4 px: 0.6 to 0.9 px, now 2.5 px
+  // on average, TheBlurIsMeasuredLessTheReadNoise).
+  const double two_var =
+      noise_n > 0 ? static_cast<double>(noise_sq) / (3.0 * static_cast<double>(noise_n)) : 0.0;
+  const double top = static_cast<double>(sum_sq) - two_var * static_cast<double>(diffs);
+  const double bottom = static_cast<double>(span_sq) - two_var * static_cast<double>(spans);
+  if (!(bottom > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return locking_->blur_from_ratio(std::max(top, 0.0) / bottom);
 }
 
 void EdgePass::general_edge(std::size_t e, const EdgeLine& line, int s_lo, int s_hi, int step,

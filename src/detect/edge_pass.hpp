@@ -277,9 +277,9 @@ class EdgePass {
                  bool keep_points) noexcept;
 
   // The feature's blur from the ratio ρ (pixel_locking.hpp) of `kProfiles` profiles on each edge
-  // that `use` marks, about the lines `lines`, with the read noise's share taken off where
-  // `kLessNoise`; NaN where no profile lies wholly inside the image.
-  template <int kProfiles, bool kLessNoise>
+  // that `use` marks, about the lines `lines`, with the read noise's share taken off; NaN where
+  // no profile lies wholly inside the image.
+  template <int kProfiles>
   [[nodiscard]] double measure_blur(const EdgeLine* lines, const std::array<bool, 4>& use,
                                     const std::array<int, 4>& lo,
                                     const std::array<int, 4>& hi) const noexcept;

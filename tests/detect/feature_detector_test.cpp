@@ -745,6 +745,44 @@ TEST(FeatureDetector, AFeatureAtTheBorderOfAShadedBlurredFrameTakesItsSubstrateS
   EXPECT_GE(at_border, 6);
 }
 
+// Read noise of 5 grey against 80 of contrast, shaded down to some 50 at the corners: the noise
+// adds its variance to every squared difference of the blur's ratio (pixel_locking.hpp), and the
+// first estimate, taken without that share off, put σ 2.4 px at 0.6 to 0.9 px on many features,
+// below the 0.9 px from which it is measured again: their window kept ±2 px. Here the mean blur
+// was 1.85 px, the centres off by 0.168 px RMS and 0.417 px at most. The first estimate now
+// takes the noise's share off too: 2.48 px, 0.049 px RMS, 0.099 px at most.
+TEST(FeatureDetector, TheBlurIsMeasuredLessTheReadNoise) {
+  sim::SceneConfig scene;
+  scene.camera.width_px = 640;
+  scene.camera.height_px = 480;
+  scene.camera.um_per_px_x = 1.0;
+  scene.camera.um_per_px_y = 1.0;
+  scene.camera.rotation_deg = 3.6;
+  scene.optics.blur_sigma_px = 2.4;
+  scene.optics.vignetting = 0.4;
+  scene.sensor.read_noise_grey = 5.1;
+  scene.pattern.feature_width_um = 81.0;
+  scene.pattern.feature_height_um = 75.0;
+  scene.pattern.pitch_x_um = 147.9;
+  scene.pattern.pitch_y_um = 91.7;
+  scene.pattern.background_grey = 100.0;
+  scene.pattern.feature_grey = 180.0;
+  std::vector<Feature> features;
+  const std::vector<double> errors = detection_errors(
+      scene, 2,
+      [](int k) {
+        return Vec2{41.0 * k, 17.0 * k};
+      },
+      &features);
+  ASSERT_GT(errors.size(), 25u);
+  double blur_sum = 0.0;
+  for (const Feature& f : features) blur_sum += f.blur_px;
+  const double mean_blur = blur_sum / static_cast<double>(features.size());
+  EXPECT_NEAR(mean_blur, 2.4, 0.3);
+  EXPECT_LT(rms(errors), 0.06);
+  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.2);
+}
+
 // A dim frame shaded 30 % towards its corners: a feature that the border cuts is shaded below the
 // threshold before the border, so its blob keeps off the border (frame 3: by 2 px) or touches
 // it with one pixel (frame 0), and its edge there is the threshold's. Each was reported, off by
