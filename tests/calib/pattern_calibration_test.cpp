@@ -130,6 +130,49 @@ TEST(PatternCalibration, ARotatedStripOfStaggeredRowsIsIndexedWhole) {
   }
 }
 
+// The rotated strip's true centres with 0.005 px of noise, 40 draws: where the first fit (k1 and
+// the principal point free) wandered off and k1 was then held, the refit started from that fit's
+// translations and could diverge: um_per_px_y = -2984 on the 15° strip's detected centres, and
+// -19027 on one of these draws (seed 22). It starts from the linear camera now.
+TEST(PatternCalibration, TheRefitWithHeldParametersStartsFromTheLinearCamera) {
+  sim::SceneConfig scene;  // the default 619 × 75 strip
+  scene.camera.rotation_deg = 15.0;
+  auto simulator = sim::CameraSimulator::create(scene);
+  ASSERT_TRUE(simulator);
+  Image image(simulator->width(), simulator->height());
+  std::vector<std::vector<Vec2>> truths;
+  for (const Vec2 stage : {Vec2{0, 0}, Vec2{37, 13}, Vec2{74, 26}}) {
+    ASSERT_EQ(simulator->render(stage, {}, 0, image.view()), sim::RenderStatus::ok);
+    std::vector<Vec2> centres;
+    for (const auto& t : simulator->truth()) centres.push_back(t.centre_px);
+    truths.push_back(centres);
+  }
+  const NormalSampler normal;
+  int failed = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    Xoshiro256pp rng(seed);
+    std::vector<CalibrationView> views;
+    for (std::size_t v = 0; v < truths.size(); ++v) {
+      CalibrationView view{"frame" + std::to_string(v), {}, {}};
+      for (const Vec2& c : truths[v]) {
+        view.centres_px.push_back(c + Vec2{0.005 * normal(rng), 0.005 * normal(rng)});
+      }
+      views.push_back(std::move(view));
+    }
+    const auto result = calibrate(views, 619, 75, CalibrationOptions{});
+    if (!result) {
+      ++failed;
+      ADD_FAILURE() << "seed " << seed << ": " << result.error().what();
+      continue;
+    }
+    // Converged: within 4 of its own standard deviations of the truth.
+    const CameraParams& p = result->params;
+    EXPECT_LT(std::abs(p.um_per_px_x - 3.08), 4.0 * result->std.um_per_px_x) << "seed " << seed;
+    EXPECT_LT(std::abs(p.rotation_deg - 15.0), 4.0 * result->std.rotation_deg) << "seed " << seed;
+  }
+  EXPECT_EQ(failed, 0);
+}
+
 TEST(PatternCalibration, ToleratesMissingFeaturesASpuriousBlobAndTheBorder) {
   const sim::SceneConfig scene = full_frame_scene();
   auto views = views_of(scene, stage_positions(3, 9));
