@@ -28,8 +28,8 @@ Expected<Config> parse_config(std::string_view toml_text, std::string_view sourc
   errors.merge(sim::validate(config.stage));
   errors.merge(control::validate(config.control, 1.0 / config.scene.camera.fps,
                                  config.scene.camera.exposure_s));
-  errors.merge(
-      detect::validate(config.detect));  // the bounds are the schema's: the rules across keys
+  // The detector's bounds are the schema's; its rules across keys are checked here.
+  errors.merge(detect::validate(config.detect));
   if (!errors.empty()) {
     Error named;
     for (const auto& m : errors.messages()) named.add(std::string(source) + ": " + m);

@@ -536,7 +536,11 @@ bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
   // margin from this edge's substrate region), is carried there by the shading's slope across
   // this edge (d ln V / dt: shading_slopes()). The opposite edge's line, some 30 to 70 px away,
   // is carried only as far as two estimates of that slope agree (below).
-  const double region = t_e + (kFeatureAfter[e] ? -1.0 : 1.0) * (h_ + 1.0);
+  // The middle of edge k's substrate region, h + 1 px beyond its line's middle.
+  const auto substrate_region = [&](std::size_t k) {
+    return lines[k].at(0.5 * (lo[k] + hi[k])) + (kFeatureAfter[k] ? -1.0 : 1.0) * (h_ + 1.0);
+  };
+  const double region = substrate_region(e);
   const auto carried = [&](double from) { return std::exp(shading_slope * (region - from)); };
   double at_s[2] = {}, value[2] = {};
   int found = 0;
@@ -589,9 +593,7 @@ bool EdgePass::borrowed_substrate(std::size_t e, const EdgeLine* lines,
                              ? (std::abs(along) < std::abs(shading_slope) ? along : shading_slope)
                              : 0.0;
     if (slope != 0.0) {
-      const double t_o = lines[o].at(0.5 * (lo[o] + hi[o]));
-      const double from = t_o + (kFeatureAfter[o] ? -1.0 : 1.0) * (h_ + 1.0);
-      const double factor = std::exp(slope * (region - from));
+      const double factor = std::exp(slope * (region - substrate_region(o)));
       out.mean_v *= factor;
       out.slope *= factor;
     }

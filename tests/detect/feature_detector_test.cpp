@@ -75,6 +75,21 @@ std::vector<double> detection_errors(const sim::SceneConfig& scene, int frames, 
   return errors;
 }
 
+// A scene whose µm are pixels (1 µm/px): features `size` px at `pitch` px, substrate and feature
+// greys as given.
+sim::SceneConfig scene_in_px(Vec2 size, Vec2 pitch, double background_grey, double feature_grey) {
+  sim::SceneConfig scene;
+  scene.camera.um_per_px_x = 1.0;
+  scene.camera.um_per_px_y = 1.0;
+  scene.pattern.feature_width_um = size.x;
+  scene.pattern.feature_height_um = size.y;
+  scene.pattern.pitch_x_um = pitch.x;
+  scene.pattern.pitch_y_um = pitch.y;
+  scene.pattern.background_grey = background_grey;
+  scene.pattern.feature_grey = feature_grey;
+  return scene;
+}
+
 double rms(const std::vector<double>& v) {
   double sum_sq = 0.0;
   for (double x : v) sum_sq += x * x;
@@ -714,18 +729,10 @@ TEST(FeatureDetector, TheEdgeWindowWidensWithTheBlur) {
 // the opposite edge is clear (a regular pattern's gaps are alike on both sides), and one without
 // is given the opposite edge's level carried by the shading: 0.086 px at most.
 TEST(FeatureDetector, AFeatureAtTheBorderOfAShadedBlurredFrameTakesItsSubstrateShaded) {
-  sim::SceneConfig scene;
-  scene.camera.um_per_px_x = 1.0;
-  scene.camera.um_per_px_y = 1.0;
+  sim::SceneConfig scene = scene_in_px({62.0, 24.0}, {121.4, 34.5}, 60.0, 120.0);
   scene.optics.blur_sigma_px = 2.4;
   scene.optics.vignetting = 0.4;
   scene.sensor.read_noise_grey = 0.2;
-  scene.pattern.feature_width_um = 62.0;
-  scene.pattern.feature_height_um = 24.0;
-  scene.pattern.pitch_x_um = 121.4;
-  scene.pattern.pitch_y_um = 34.5;
-  scene.pattern.background_grey = 60.0;
-  scene.pattern.feature_grey = 120.0;
   const double stages_x[] = {27.0, 33.0, 87.0, 90.0};
   std::vector<Feature> features;
   const std::vector<double> errors = detection_errors(
@@ -752,21 +759,13 @@ TEST(FeatureDetector, AFeatureAtTheBorderOfAShadedBlurredFrameTakesItsSubstrateS
 // was 1.85 px, the centres off by 0.168 px RMS and 0.417 px at most. The first estimate now
 // takes the noise's share off too: 2.48 px, 0.049 px RMS, 0.099 px at most.
 TEST(FeatureDetector, TheBlurIsMeasuredLessTheReadNoise) {
-  sim::SceneConfig scene;
+  sim::SceneConfig scene = scene_in_px({81.0, 75.0}, {147.9, 91.7}, 100.0, 180.0);
   scene.camera.width_px = 640;
   scene.camera.height_px = 480;
-  scene.camera.um_per_px_x = 1.0;
-  scene.camera.um_per_px_y = 1.0;
   scene.camera.rotation_deg = 3.6;
   scene.optics.blur_sigma_px = 2.4;
   scene.optics.vignetting = 0.4;
   scene.sensor.read_noise_grey = 5.1;
-  scene.pattern.feature_width_um = 81.0;
-  scene.pattern.feature_height_um = 75.0;
-  scene.pattern.pitch_x_um = 147.9;
-  scene.pattern.pitch_y_um = 91.7;
-  scene.pattern.background_grey = 100.0;
-  scene.pattern.feature_grey = 180.0;
   std::vector<Feature> features;
   const std::vector<double> errors = detection_errors(
       scene, 2,
