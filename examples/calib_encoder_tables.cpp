@@ -211,6 +211,16 @@ int main(int argc, char** argv) {
   defects.pattern.seed = 77;
   encoder_row("20 mm/s, 2 % missing features",
               run_encoder(defects, truth_camera, constant({20000, 0}), quick ? 1000 : 10000));
+  // Defocused: the blur of the neighbours, 6.5 px apart along x, reaches into the edge windows,
+  // and a feature at the image border, with no neighbour to balance it, errs by up to 0.26 px at
+  // σ 2.5 px (the encoder's consistency gate leaves such a centre out).
+  for (const double blur : {2.0, 2.5}) {
+    sim::SceneConfig defocused = strip;
+    defocused.optics.blur_sigma_px = blur;
+    char name[64];
+    std::snprintf(name, sizeof name, "20 mm/s, defocused: blur %.1f px", blur);
+    encoder_row(name, run_encoder(defocused, truth_camera, constant({20000, 0}), 2000));
+  }
   const double a = 5e6;
   encoder_row("from rest at 5 m/s^2 along y (half a pitch/frame at frame 12)",
               run_encoder(strip, truth_camera, Motion([a](double t) {

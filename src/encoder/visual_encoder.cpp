@@ -65,6 +65,8 @@ Error validate(const EncoderConfig& c) {
   check("position_noise_um", c.position_noise_um, 0, 1e6, "must be in [0, 1e6]");
   check("model_error_um_s2", c.model_error_um_s2, 0, 1e12, "must be in [0, 1e12]");
   check("model_error_fraction", c.model_error_fraction, 0, 10, "must be in [0, 10]");
+  check("reject_sigmas", c.reject_sigmas, 0, 100, "must be in [0, 100]");
+  check("min_tolerance_px", c.min_tolerance_px, 0, 1e3, "must be in [0, 1000]");
   return errors;
 }
 
@@ -80,7 +82,11 @@ VisualEncoder::VisualEncoder(const EncoderConfig& config, const calib::Telecentr
       pitch_um_{config.pitch_x_um, config.pitch_y_um},
       offset_um_(static_cast<std::size_t>(config.max_features)),
       error_um_(static_cast<std::size_t>(config.max_features)),
-      sort_(static_cast<std::size_t>(config.max_features)) {}
+      sort_(static_cast<std::size_t>(config.max_features)) {
+  // The floor in product µm: the tolerance along the image's axes through the camera.
+  const calib::Mat2& m = camera.image_to_product();
+  floor_um_ = config.min_tolerance_px * Vec2{std::hypot(m.a, m.b), std::hypot(m.c, m.d)};
+}
 
 void VisualEncoder::home(Vec2 position_um) noexcept {
   referenced_ = false;
@@ -232,8 +238,9 @@ EncoderStatus VisualEncoder::step(std::span<const Vec2> centres_px, double t_s) 
   return referenced_ ? measure_prepared(n, t_s) : reference(n);
 }
 
-// Robust lattice fit of offset_um_[0, n) around `predicted`: e (median remainder) and the
-// inliers' mean remainder; returns the inlier count.
+// Robust lattice fit of offset_um_[0, n) around `predicted`: e (median remainder), the lattice
+// gate, then the consistency gate about e, and the inliers' mean remainder; returns the inlier
+// count.
 int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double& rms) noexcept {
   for (std::size_t k = 0; k < n; ++k) {
     const Vec2 l = predicted + offset_um_[k] - lattice_offset_um_;
@@ -251,12 +258,38 @@ int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double
     }
     (axis == 0 ? e.x : e.y) = m;
   }
-  const Vec2 gate = config_.match_gate * pitch_um_;
+  const auto within = [&](std::size_t k, Vec2 gate) {
+    const Vec2 d = error_um_[k] - e;
+    return std::abs(d.x) <= gate.x && std::abs(d.y) <= gate.y;
+  };
+  const auto count_within = [&](Vec2 gate) {
+    std::size_t count = 0;
+    for (std::size_t k = 0; k < n; ++k) count += within(k, gate) ? 1u : 0u;
+    return count;
+  };
+  // The lattice gate, then the consistency gate: per axis max(k·1.4826·MAD, floor) of the
+  // lattice's inliers about e, no wider than the lattice gate, where it leaves min_features.
+  Vec2 gate = config_.match_gate * pitch_um_;
+  if (config_.reject_sigmas > 0.0 && count_within(gate) > 0) {
+    Vec2 consistent = gate;
+    for (int axis = 0; axis < 2; ++axis) {
+      std::size_t m = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!within(k, gate)) continue;
+        sort_[m++] = std::abs(axis == 0 ? error_um_[k].x - e.x : error_um_[k].y - e.y);
+      }
+      const double spread = config_.reject_sigmas * 1.4826 * median({sort_.data(), m});
+      double& g = axis == 0 ? consistent.x : consistent.y;
+      g = std::min(g, std::max(spread, axis == 0 ? floor_um_.x : floor_um_.y));
+    }
+    if (count_within(consistent) >= static_cast<std::size_t>(config_.min_features)) {
+      gate = consistent;
+    }
+  }
   Vec2 sum;
   int count = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    const Vec2 d = error_um_[k] - e;
-    if (std::abs(d.x) > gate.x || std::abs(d.y) > gate.y) continue;
+    if (!within(k, gate)) continue;
     sum += error_um_[k];
     ++count;
   }
@@ -265,8 +298,7 @@ int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double
   mean_error = (1.0 / count) * sum;
   double ss = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
-    const Vec2 d = error_um_[k] - e;
-    if (std::abs(d.x) > gate.x || std::abs(d.y) > gate.y) continue;
+    if (!within(k, gate)) continue;
     const Vec2 f = error_um_[k] - mean_error;
     ss += dot(f, f);
   }

@@ -192,6 +192,35 @@ TEST(VisualEncoder, HomeSetsTheOriginAndASpuriousBlobIsAnOutlier) {
   EXPECT_NEAR(enc->output().velocity_um_s.x, 12000.0, 1e-3);
 }
 
+// A feature the detector got wrong (a defect, dust, a neighbour's blur at the image border) lies
+// on the lattice but apart from the others: beyond 5 robust standard deviations of their spread,
+// and beyond 0.05 px, it is an outlier, not a bias of the mean; within 0.05 px it counts.
+TEST(VisualEncoder, ACentreInconsistentWithTheOthersIsAnOutlierNotABias) {
+  const Lattice lattice;
+  for (const double off_px : {0.3, 0.04}) {
+    auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);
+    ASSERT_TRUE(enc);
+    ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
+    auto centres = lattice.centres({12.0, 3.0});
+    ASSERT_GE(centres.size(), 8u);
+    // The detection noise: ±0.005 px, alternating (its mean over an even count is zero).
+    for (std::size_t k = 0; k < centres.size(); ++k) {
+      centres[k].y += k % 2 == 0 ? 0.005 : -0.005;
+    }
+    centres[3].x += off_px;
+    ASSERT_EQ(enc->step(centres, 0.001), EncoderStatus::ok);
+    const double n = static_cast<double>(centres.size());
+    const double um_per_px = lattice.scene.camera.um_per_px_x;
+    if (off_px > 0.05) {
+      EXPECT_EQ(enc->output().outliers, 1);
+      EXPECT_NEAR(enc->output().position_um.x, 12.0, 0.02 * um_per_px / n);
+    } else {
+      EXPECT_EQ(enc->output().outliers, 0);
+      EXPECT_NEAR(enc->output().position_um.x, 12.0 - off_px * um_per_px / n, 1e-3);
+    }
+  }
+}
+
 TEST(VisualEncoder, FewFeaturesCoastThenFaultWhenThePredictionIsTooUncertain) {
   const Lattice lattice;
   auto enc = VisualEncoder::create(EncoderConfig{}, lattice.camera);

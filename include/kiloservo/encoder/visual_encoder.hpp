@@ -11,9 +11,13 @@
 // (constant velocity); predicted position + d is then near a lattice site, whose index is the
 // rounded quotient by the pitch and whose remainder is that feature's prediction error. The
 // median error over the features is the frame's prediction error e; features whose error is
-// farther than `match_gate`·pitch from e are outliers (spurious blobs); missing features (defects)
-// and features entering or leaving the view simply are not there. The position is the least-
-// squares estimate over the matched features: the prediction minus their mean error.
+// farther than `match_gate`·pitch from e are outliers (spurious blobs), and so are those, of the
+// rest, farther from e than `reject_sigmas` robust standard deviations (1.4826 × the median
+// distance) and `min_tolerance_px` (a centre the detector got wrong: a deformed feature, dust, or
+// at blur σ 2.5 px a feature at the image border, 0.26 px off; the gate stays where it would
+// leave fewer than `min_features`); missing features (defects) and features entering or leaving
+// the view simply are not there. The position is the least-squares estimate over the matched
+// features: the prediction minus their mean error.
 //
 // The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
 // site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
@@ -83,6 +87,8 @@ struct EncoderConfig {
   double position_noise_um = 1.0;         // added to the plausible prediction error
   double model_error_um_s2 = 2e6;         // with set_acceleration: unexplained acceleration bound
   double model_error_fraction = 0.25;     // ... + this fraction of the commanded acceleration
+  double reject_sigmas = 5.0;             // consistency gate, robust standard deviations (0: none)
+  double min_tolerance_px = 0.05;         // ... never closer than this (in the image)
 };
 
 // Every violation, one line each: "encoder: pitch_x_um = 0: must be > 0".
@@ -108,7 +114,7 @@ struct EncoderOutput {
   Vec2 velocity_um_s;
   double t_s = 0.0;
   int matched = 0;               // features used
-  int outliers = 0;              // centres off the lattice
+  int outliers = 0;              // centres off the lattice or apart from the others
   Vec2 prediction_error_um;      // e: measured minus predicted, before the update
   double residual_rms_um = 0.0;  // matched features about their mean
   EncoderStatus status = EncoderStatus::not_referenced;
@@ -173,6 +179,7 @@ class VisualEncoder {
   std::vector<Vec2> offset_um_;  // d: product offset of each centre
   std::vector<Vec2> error_um_;   // r: its lattice remainder
   std::vector<double> sort_;     // median scratch
+  Vec2 floor_um_;                // min_tolerance_px in product µm, per axis
   bool referenced_ = false;
   bool latched_ = false;
   bool velocity_known_ = false;
