@@ -203,7 +203,7 @@ TEST(VisualEncoder, ACentreInconsistentWithTheOthersIsAnOutlierNotABias) {
     ASSERT_EQ(enc->step(lattice.centres({0, 0}), 0.0), EncoderStatus::ok);
     auto centres = lattice.centres({12.0, 3.0});
     ASSERT_GE(centres.size(), 8u);
-    // The detection noise: ±0.005 px, alternating (its mean over an even count is zero).
+    // Some detection noise across the motion (±0.005 px in y): the others' spread is not zero.
     for (std::size_t k = 0; k < centres.size(); ++k) {
       centres[k].y += k % 2 == 0 ? 0.005 : -0.005;
     }

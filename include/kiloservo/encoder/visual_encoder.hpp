@@ -11,13 +11,13 @@
 // (constant velocity); predicted position + d is then near a lattice site, whose index is the
 // rounded quotient by the pitch and whose remainder is that feature's prediction error. The
 // median error over the features is the frame's prediction error e; features whose error is
-// farther than `match_gate`·pitch from e are outliers (spurious blobs), and so are those, of the
-// rest, farther from e than `reject_sigmas` robust standard deviations (1.4826 × the median
-// distance) and `min_tolerance_px` (a centre the detector got wrong: a deformed feature, dust, or
-// at blur σ 2.5 px a feature at the image border, 0.26 px off; the gate stays where it would
-// leave fewer than `min_features`); missing features (defects) and features entering or leaving
-// the view simply are not there. The position is the least-squares estimate over the matched
-// features: the prediction minus their mean error.
+// farther than `match_gate`·pitch from e are outliers (spurious blobs). So are those of the rest
+// whose error lies farther from e than both `reject_sigmas` robust standard deviations (1.4826 ×
+// the median distance) and `min_tolerance_px`: centres the detector got wrong (a deformed
+// feature, dust; at blur σ 2.5 px, a feature at the image border 0.26 px off). That gate is left
+// out where it would keep fewer than `min_features`. Missing features (defects) and features
+// entering or leaving the view simply are not there. The position is the least-squares estimate
+// over the matched features: the prediction minus their mean error.
 //
 // The aliasing guard. A prediction error beyond half a pitch would round to the neighbouring
 // site: the position would slip by a whole pitch and look fine. So the encoder faults, and stays
