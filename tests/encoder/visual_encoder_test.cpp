@@ -449,8 +449,11 @@ TEST(VisualEncoder, EveryConfigViolationIsReported) {
   c.pitch_x_um = 0;
   c.match_gate = 0.9;
   c.min_features = 0;
+  c.reject_sigmas = -1.0;
   const Error e = validate(c);
-  EXPECT_EQ(e.messages().size(), 3u) << e.what();
+  EXPECT_EQ(e.messages().size(), 4u) << e.what();
+  EXPECT_NE(e.what().find("encoder: reject_sigmas = -1.0: must be in [0, 100]"), std::string::npos)
+      << e.what();
   EXPECT_NE(e.what().find("encoder: pitch_x_um = 0.0: must be > 0"), std::string::npos) << e.what();
 }
 
