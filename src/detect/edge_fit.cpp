@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "kiloservo/core/kth_smallest.hpp"
+#include "kiloservo/core/robust_gate.hpp"
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -130,7 +131,7 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
   } else if (!least_squares(s, t, inlier, true, line)) {
     return line;
   }
-  const double k = options.reject_sigmas * 1.4826;
+  const double k = options.reject_sigmas * kSigmaPerMedianAbs;
   bool all = true;          // every point is an inlier
   double all_sum_sq = 0.0;  // the residuals' squares while every point is an inlier
   for (int pass = 0; pass < 2; ++pass) {
@@ -173,7 +174,7 @@ EdgeLine fit_edge_line(std::span<const double> s, std::span<const double> t,
       }
     }
     const double median = kth_smallest(scratch.first(m), m / 2);
-    const double gate = std::max(k * median, options.min_tolerance_px);
+    const double gate = robust_gate(median, options.reject_sigmas, options.min_tolerance_px);
     bool changed = false;
     for (std::size_t i = 0; i < size; ++i) {
       const std::uint8_t keep = std::abs(t[i] - line.at(s[i])) <= gate ? 1 : 0;

@@ -7,6 +7,7 @@
 #include <span>
 
 #include "kiloservo/core/kth_smallest.hpp"
+#include "kiloservo/core/robust_gate.hpp"
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -994,7 +995,7 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
   const auto residual_at = [&line](std::size_t j, float dj) {
     return static_cast<double>(dj) - line.at(static_cast<double>(j));
   };
-  const double k = options.reject_sigmas * 1.4826;
+  const double k = options.reject_sigmas * kSigmaPerMedianAbs;
   bool all = true;
   double all_sum_sq = 0.0;
   for (int pass = 0; pass < 2; ++pass) {
@@ -1049,7 +1050,8 @@ EdgeLine EdgePass::robust_fit(const float* d, std::size_t n, double sum_d, doubl
       }
     }
     const float median = kth_smallest(std::span<float>{res, count}, count / 2);
-    const double gate = std::max(k * static_cast<double>(median), options.min_tolerance_px);
+    const double gate =
+        robust_gate(static_cast<double>(median), options.reject_sigmas, options.min_tolerance_px);
     if (all) std::fill(inlier, inlier + n, std::uint8_t{1});
     // The gate on every point, 4 at a time; the kept points' sums are every point's less the
     // rejected ones' (a few), in doubles.

@@ -6,6 +6,8 @@
 #include <limits>
 #include <string>
 
+#include "kiloservo/core/kth_smallest.hpp"
+#include "kiloservo/core/robust_gate.hpp"
 #include "kiloservo/io/config_schema.hpp"
 
 namespace kiloservo::encoder {
@@ -14,11 +16,7 @@ namespace {
 // The remainder of v modulo p, in [-p/2, p/2).
 double remainder_of(double v, double p) noexcept { return v - std::floor(v / p + 0.5) * p; }
 
-double median(std::span<double> values) noexcept {
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
-}
+double median(std::span<double> values) noexcept { return kth_smallest(values, values.size() / 2); }
 
 }  // namespace
 
@@ -267,8 +265,8 @@ int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double
     for (std::size_t k = 0; k < n; ++k) count += within(k, gate) ? 1u : 0u;
     return count;
   };
-  // The lattice gate, then the consistency gate: per axis max(k·1.4826·MAD, floor) of the
-  // lattice's inliers about e, no wider than the lattice gate, where it leaves min_features.
+  // The lattice gate, then the consistency gate: per axis robust_gate() of the lattice's inliers'
+  // distances from e, no wider than the lattice gate, where it leaves min_features.
   Vec2 gate = config_.match_gate * pitch_um_;
   if (config_.reject_sigmas > 0.0 && count_within(gate) > 0) {
     Vec2 consistent = gate;
@@ -278,9 +276,9 @@ int VisualEncoder::match(std::size_t n, Vec2 predicted, Vec2& mean_error, double
         if (!within(k, gate)) continue;
         sort_[m++] = std::abs(axis == 0 ? error_um_[k].x - e.x : error_um_[k].y - e.y);
       }
-      const double spread = config_.reject_sigmas * 1.4826 * median({sort_.data(), m});
       double& g = axis == 0 ? consistent.x : consistent.y;
-      g = std::min(g, std::max(spread, axis == 0 ? floor_um_.x : floor_um_.y));
+      g = std::min(g, robust_gate(median({sort_.data(), m}), config_.reject_sigmas,
+                                  axis == 0 ? floor_um_.x : floor_um_.y));
     }
     if (count_within(consistent) >= static_cast<std::size_t>(config_.min_features)) {
       gate = consistent;
